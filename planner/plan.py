@@ -1,0 +1,84 @@
+"""The planner's output and the protocol every planner follows."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from planner.scene import Scene
+    from sumo_scenarios.recording import Recording, Scenario
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Candidate trajectories and how they were scored.
+
+    ``candidates`` (N, T, 4) holds ``[x_m, y_m, heading_rad, speed_mps]`` at ``t + dt, ..., t + T dt``
+    in the map frame. ``probabilities`` are ``c e^r / sum(c e^r)``. ``attention`` (P,) weighs the scene
+    polylines named by ``attention_ids`` (learned planner only).
+    """
+
+    candidates: np.ndarray = field(repr=False)
+    rewards: np.ndarray = field(repr=False)
+    constraints: np.ndarray = field(repr=False)
+    probabilities: np.ndarray = field(repr=False)
+    chosen: int
+    attention: np.ndarray | None = field(default=None, repr=False)
+    attention_ids: tuple[str, ...] | None = field(default=None, repr=False)
+    planning_time_s: float = 0.0
+
+    def __post_init__(self):
+        n = self.candidates.shape[0]
+        if self.candidates.ndim != 3 or self.candidates.shape[-1] != 4 or n == 0:
+            raise ValueError(f"candidates must be (N>0, T, 4), got {self.candidates.shape}")
+        for name in ("rewards", "constraints", "probabilities"):
+            if getattr(self, name).shape != (n,):
+                raise ValueError(f"{name} must have shape ({n},)")
+        if not 0 <= self.chosen < n:
+            raise ValueError(f"chosen index {self.chosen} outside 0..{n - 1}")
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """The chosen trajectory (T, 4)."""
+        return self.candidates[self.chosen]
+
+    @staticmethod
+    def single(trajectory: np.ndarray) -> Plan:
+        """A plan with one candidate, for planners that do not score alternatives."""
+        traj = np.asarray(trajectory, dtype=float)[None]
+        one = np.ones(1)
+        return Plan(traj, np.zeros(1), one, one, 0)
+
+    @staticmethod
+    def from_scores(candidates: np.ndarray, rewards: np.ndarray, constraints: np.ndarray, **extra) -> Plan:
+        """A plan that picks the most probable candidate under P = c e^r / sum(c e^r)."""
+        probs = selection_probabilities(rewards, constraints)
+        return Plan(np.asarray(candidates, float), np.asarray(rewards, float), np.asarray(constraints, float),
+                    probs, int(np.argmax(probs)), **extra)
+
+
+def selection_probabilities(rewards: np.ndarray, constraints: np.ndarray) -> np.ndarray:
+    """P(tau) = c(tau) e^r(tau) / sum_i c(tau_i) e^r(tau_i), stable for large rewards.
+
+    When every constraint value is 0 the constraint carries no preference and P falls back to the
+    reward softmax.
+    """
+    r = np.asarray(rewards, dtype=float)
+    c = np.clip(np.asarray(constraints, dtype=float), 0.0, 1.0)
+    w = np.exp(r - r.max())
+    cw = c * w
+    total = cw.sum()
+    return cw / total if total > 0 else w / w.sum()
+
+
+class Planner(Protocol):
+    """A planner: told the scenario once per episode, then asked for a plan at every replanning step."""
+
+    name: str
+
+    def reset(self, scenario: Scenario, recording: Recording) -> None: ...
+
+    def plan(self, scene: Scene) -> Plan: ...

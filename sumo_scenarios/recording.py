@@ -1,0 +1,186 @@
+"""A recording (a SUMO net + a log + metadata) and the scenarios cut from it, as a directory on disk.
+
+Layout of a recording directory::
+
+    recording.json   metadata and the list of scenarios
+    log.parquet      the log (see sumo_scenarios.log)
+    <map>.net.xml    the SUMO net, in the log's frame
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import shutil
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from sumo_scenarios.errors import DataError, require_file
+from sumo_scenarios.log import read_log, validate_log
+from sumo_scenarios.roadmap import RoadMap, load_roadmap
+
+SPLITS = ("train", "val", "test")
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class RecordingMeta:
+    """Where a recording comes from. ``traffic`` says whether the agents were recorded or generated."""
+
+    id: str
+    family: str
+    source: str
+    traffic: str  # "recorded" or "generated"
+    frame_rate_hz: float
+    map_file: str  # file name inside the recording directory
+    licence: str
+    split: str = "train"
+    origin_latlon: tuple[float, float] | None = None
+    notes: str = ""
+
+    def __post_init__(self):
+        if self.traffic not in ("recorded", "generated"):
+            raise DataError(None, "traffic", "'recorded' or 'generated'", repr(self.traffic))
+        if self.split not in SPLITS:
+            raise DataError(None, "split", f"one of {SPLITS}", repr(self.split))
+        if not self.frame_rate_hz > 0:
+            raise DataError(None, "frame_rate_hz", "a positive frame rate", repr(self.frame_rate_hz))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop episode's definition: the ego, its time window and its goal.
+
+    The planner takes over at ``start_s`` with ``history_s`` of log behind it, and the episode ends at
+    ``end_s``. The goal is the ego's logged final pose; its route is the lanes of its logged path.
+    """
+
+    id: str
+    recording_id: str
+    ego_id: str
+    start_s: float
+    end_s: float
+    history_s: float
+    goal_xy: tuple[float, float]
+    goal_heading_rad: float
+    route_lanes: tuple[str, ...]
+    split: str = "train"
+
+    @property
+    def duration_s(self) -> float:
+        return self.end_s - self.start_s
+
+    @staticmethod
+    def from_dict(d: dict, source: str | Path = "<scenario>") -> Scenario:
+        try:
+            return Scenario(
+                id=str(d["id"]),
+                recording_id=str(d["recording_id"]),
+                ego_id=str(d["ego_id"]),
+                start_s=float(d["start_s"]),
+                end_s=float(d["end_s"]),
+                history_s=float(d["history_s"]),
+                goal_xy=(float(d["goal_xy"][0]), float(d["goal_xy"][1])),
+                goal_heading_rad=float(d["goal_heading_rad"]),
+                route_lanes=tuple(str(v) for v in d["route_lanes"]),
+                split=str(d.get("split", "train")),
+            )
+        except KeyError as exc:
+            raise DataError(source, str(exc.args[0]), "a scenario field") from exc
+        except (TypeError, ValueError) as exc:
+            raise DataError(source, "scenarios", "scenario fields of the right type", str(exc)) from exc
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A recording directory opened for use; the log and road map load on first access."""
+
+    root: Path
+    meta: RecordingMeta
+    scenarios: tuple[Scenario, ...] = field(repr=False)
+
+    @property
+    def net_path(self) -> Path:
+        return self.root / self.meta.map_file
+
+    @property
+    def log(self) -> pd.DataFrame:
+        return _cached_log(str(self.root / "log.parquet"))
+
+    @property
+    def roadmap(self) -> RoadMap:
+        return load_roadmap(self.net_path)
+
+    def scenario(self, scenario_id: str) -> Scenario:
+        for sc in self.scenarios:
+            if sc.id == scenario_id:
+                return sc
+        raise KeyError(f"{self.root}: no scenario {scenario_id!r}")
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_log(path: str) -> pd.DataFrame:
+    return read_log(path)
+
+
+def load_recording(root: str | Path) -> Recording:
+    """Open a recording directory, checking that its metadata, net and log are there."""
+    root = Path(root)
+    meta_path = require_file(root / "recording.json", "recording metadata (recording.json)")
+    try:
+        doc = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise DataError(meta_path, None, "valid JSON", str(exc)) from exc
+    try:
+        m = doc["meta"]
+        origin = m.get("origin_latlon")
+        meta = RecordingMeta(
+            id=str(m["id"]), family=str(m["family"]), source=str(m["source"]), traffic=str(m["traffic"]),
+            frame_rate_hz=float(m["frame_rate_hz"]), map_file=str(m["map_file"]), licence=str(m["licence"]),
+            split=str(m.get("split", "train")), origin_latlon=tuple(origin) if origin else None,
+            notes=str(m.get("notes", "")),
+        )
+    except KeyError as exc:
+        raise DataError(meta_path, f"meta.{exc.args[0]}", "a recording metadata field") from exc
+    require_file(root / meta.map_file, "SUMO net (.net.xml)")
+    require_file(root / "log.parquet", "log (Parquet)")
+    scenarios = tuple(Scenario.from_dict(d, meta_path) for d in doc.get("scenarios", []))
+    return Recording(root, meta, scenarios)
+
+
+def write_recording(
+    root: str | Path,
+    meta: RecordingMeta,
+    log: pd.DataFrame,
+    net_file: str | Path,
+    scenarios: list[Scenario] | tuple[Scenario, ...] = (),
+) -> Recording:
+    """Write a recording directory atomically: everything goes to a temporary sibling, then is renamed.
+
+    Nothing partial is left behind when validation fails.
+    """
+    root = Path(root)
+    net_file = require_file(net_file, "SUMO net (.net.xml)")
+    clean = validate_log(log, f"log of recording {meta.id}")
+    root.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{root.name}.", dir=root.parent))
+    try:
+        shutil.copyfile(net_file, tmp / meta.map_file)
+        clean.to_parquet(tmp / "log.parquet", index=False)
+        doc = {
+            "format_version": FORMAT_VERSION,
+            "meta": asdict(meta),
+            "scenarios": [asdict(s) for s in scenarios],
+        }
+        (tmp / "recording.json").write_text(json.dumps(doc, indent=1))
+        if root.exists():
+            shutil.rmtree(root)
+        tmp.replace(root)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    _cached_log.cache_clear()
+    return load_recording(root)
