@@ -15,6 +15,7 @@ import pandas as pd
 from sumo_scenarios.recording import Scenario
 from sumo_scenarios.roadmap import RoadMap
 from sumo_scenarios.route import Polyline, route_centerline
+from sumo_scenarios.tracks import Tracks, tracks_from_log
 
 DT_S = 0.1
 HISTORY_S = 1.0
@@ -145,24 +146,19 @@ def build_scene(
     )
 
 
-def history_from_log(log: pd.DataFrame, time_s: float, steps: int, dt_s: float = DT_S) -> StateHistory:
-    """The StateHistory of every agent present in the ``steps`` log frames ending at ``time_s``.
+def history_from_tracks(tracks: Tracks, step: int, steps: int) -> StateHistory:
+    """The StateHistory of the ``steps`` steps of ``tracks`` ending at ``step`` (padded as invalid before 0)."""
+    lo = step - steps + 1
+    pad = max(0, -lo)
+    states = tracks.states[:, max(lo, 0): step + 1]
+    valid = tracks.valid[:, max(lo, 0): step + 1]
+    if pad:
+        states = np.concatenate([np.zeros((len(tracks.ids), pad, 4)), states], axis=1)
+        valid = np.concatenate([np.zeros((len(tracks.ids), pad), dtype=bool), valid], axis=1)
+    return StateHistory(tracks.ids, tracks.kinds, states, tracks.sizes, valid)
 
-    The log must be at the step ``dt_s`` (converters resample to it).
-    """
-    times = time_s - dt_s * np.arange(steps - 1, -1, -1)
-    window = log[(log["t"] > times[0] - dt_s / 2) & (log["t"] < times[-1] + dt_s / 2)]
-    ids = tuple(sorted(window["agent_id"].unique().tolist()))
-    pos = {a: i for i, a in enumerate(ids)}
-    states = np.zeros((len(ids), steps, 4))
-    valid = np.zeros((len(ids), steps), dtype=bool)
-    sizes = np.zeros((len(ids), 2))
-    kinds = [""] * len(ids)
-    col = np.rint((window["t"].to_numpy() - times[0]) / dt_s).astype(int)
-    row = np.array([pos[a] for a in window["agent_id"].tolist()], dtype=int)
-    states[row, col] = window[["x", "y", "heading", "speed"]].to_numpy()
-    valid[row, col] = True
-    sizes[row] = window[["length", "width"]].to_numpy()
-    for r, k in zip(row, window["kind"].tolist(), strict=True):
-        kinds[r] = k
-    return StateHistory(ids, tuple(kinds), states, sizes, valid)
+
+def history_from_log(log: pd.DataFrame, time_s: float, steps: int, dt_s: float = DT_S) -> StateHistory:
+    """The StateHistory of every agent present in the ``steps`` log frames ending at ``time_s``."""
+    tracks = tracks_from_log(log, time_s - dt_s * (steps - 1), time_s, dt_s)
+    return history_from_tracks(tracks, tracks.steps - 1, steps)

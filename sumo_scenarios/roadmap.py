@@ -61,9 +61,12 @@ def _line_coords(geom) -> np.ndarray:
     return np.asarray(geom.coords, dtype=float)[:, :2]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RoadMap:
-    """Everything conplan reads from a netfile. ``drivable_area`` is prepared for fast point tests."""
+    """Everything conplan reads from a netfile. ``drivable_area`` is prepared for fast point tests.
+
+    Compared and hashed by identity: one RoadMap per net file version (``load_roadmap`` caches).
+    """
 
     net_path: Path
     lanes: dict[str, Lane] = field(repr=False)

@@ -115,7 +115,8 @@ def match_lanes(roadmap: RoadMap, xy: np.ndarray, heading_rad: np.ndarray) -> tu
     """The connected lane sequence that best explains a path (P, 2) with headings (P,).
 
     A Viterbi search over the drivable lanes near each resampled point, with transitions along the
-    lane graph only. Returns an empty tuple when no connected sequence is found.
+    lane graph only; points with no lane within MATCH_RADIUS_M are skipped. Returns an empty tuple
+    when no connected sequence is found.
     """
     xy = np.asarray(xy, dtype=float)
     heading_rad = np.asarray(heading_rad, dtype=float)
@@ -123,9 +124,10 @@ def match_lanes(roadmap: RoadMap, xy: np.ndarray, heading_rad: np.ndarray) -> tu
     layers: list[dict[str, float]] = []
     for (x, y), h in zip(pts, hds, strict=True):
         near = roadmap.lanes_near(x, y, MATCH_RADIUS_M)
-        layers.append({lane.id: _lane_cost(roadmap, lane.id, x, y, h) for lane in near})
-        if not layers[-1]:
-            return ()
+        if near:  # points off the map (a track that starts before the net does) are skipped
+            layers.append({lane.id: _lane_cost(roadmap, lane.id, x, y, h) for lane in near})
+    if not layers:
+        return ()
     # best[lane] = (cost, lane path so far)
     best: dict[str, tuple[float, list[str]]] = {lid: (c, [lid]) for lid, c in layers[0].items()}
     for layer in layers[1:]:

@@ -1,0 +1,121 @@
+"""The agents as SUMO vehicles: ghosts moved every step, and vehicles released to SUMO's drivers.
+
+Every agent enters SUMO as a ghost at its logged pose (all checks off, moved with moveToXY). Under
+reactive traffic a vehicle is later released: its speed and lane-change modes go back to SUMO's
+defaults and SUMO drives it along its map-matched route. States are read back through one
+subscription per vehicle.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+import numpy as np
+
+from sumo_scenarios.sumo_frame import (
+    centre_to_front,
+    front_to_centre,
+    heading_to_sumo_angle,
+    sumo_angle_to_heading,
+)
+
+GHOST_SPEED_MODE = 32  # every safety check off (bit 5 is inverted in SUMO's speed mode)
+GHOST_LANE_CHANGE_MODE = 0
+DRIVER_SPEED_MODE = 31  # SUMO's default
+DRIVER_LANE_CHANGE_MODE = 1621  # SUMO's default
+KEEP_ROUTE_ANYWHERE = 2  # exact position, off-road allowed, route replaced by the mapped edge
+KEEP_ROUTE_ON_ROUTE = 1  # position mapped onto the vehicle's own route (before release)
+IGNORE_PERMISSIONS = 4  # added for kinds whose lanes SUMO would not allow (pedestrians, bicycles)
+
+VCLASS = {
+    "car": "passenger",
+    "truck": "truck",
+    "bus": "bus",
+    "motorcycle": "motorcycle",
+    "bicycle": "bicycle",
+    "pedestrian": "pedestrian",
+}
+_BASE_TYPE = {"bicycle": "DEFAULT_BIKETYPE"}
+
+
+class Actors:
+    """The SUMO side of every agent: creation, moves, release to SUMO, and state read-back."""
+
+    def __init__(self, api: ModuleType):
+        self.api = api
+        self._types: set[str] = set()
+        self.length_m: dict[str, float] = {}
+        self.kind: dict[str, str] = {}
+        self.released: set[str] = set()
+        self._route_count = 0
+        from_c = api.constants
+        self._vars = (from_c.VAR_POSITION, from_c.VAR_ANGLE, from_c.VAR_SPEED)
+
+    def _type_for(self, kind: str) -> str:
+        type_id = f"conplan_{kind}"
+        if type_id not in self._types:
+            self.api.vehicletype.copy(_BASE_TYPE.get(kind, "DEFAULT_VEHTYPE"), type_id)
+            self.api.vehicletype.setVehicleClass(type_id, VCLASS[kind])
+            self._types.add(type_id)
+        return type_id
+
+    def add(self, agent_id: str, kind: str, length_m: float, width_m: float, speed_mps: float,
+            route_edges: list[str]) -> None:
+        """Create an agent as a ghost on ``route_edges`` (its matched route, or any edge for a ghost)."""
+        api = self.api
+        route_id = f"conplan_r{self._route_count}"
+        self._route_count += 1
+        api.route.add(route_id, route_edges)
+        api.vehicle.add(agent_id, route_id, self._type_for(kind), depart="now", departLane="best",
+                        departSpeed=f"{max(speed_mps, 0.0):.3f}")
+        api.vehicle.setLength(agent_id, float(length_m))
+        api.vehicle.setWidth(agent_id, float(width_m))
+        api.vehicle.setSpeedMode(agent_id, GHOST_SPEED_MODE)
+        api.vehicle.setLaneChangeMode(agent_id, GHOST_LANE_CHANGE_MODE)
+        api.vehicle.subscribe(agent_id, self._vars)
+        self.length_m[agent_id] = float(length_m)
+        self.kind[agent_id] = kind
+
+    def move(self, agent_ids: list[str], states: np.ndarray, on_route: bool = False) -> None:
+        """Put ghosts at box-centre states (n, 4) for the next step, with their speed."""
+        if not agent_ids:
+            return
+        lengths = np.array([self.length_m[a] for a in agent_ids])
+        fx, fy = centre_to_front(states[:, 0], states[:, 1], states[:, 2], lengths)
+        angles = heading_to_sumo_angle(states[:, 2])
+        vehicle = self.api.vehicle
+        base = KEEP_ROUTE_ON_ROUTE if on_route else KEEP_ROUTE_ANYWHERE
+        for i, agent_id in enumerate(agent_ids):
+            keep = base | IGNORE_PERMISSIONS if self.kind[agent_id] in ("bicycle", "pedestrian") else base
+            vehicle.moveToXY(agent_id, "", 0, float(fx[i]), float(fy[i]), float(angles[i]), keep)
+            vehicle.setSpeed(agent_id, float(states[i, 3]))
+
+    def release(self, agent_id: str, speed_mps: float) -> None:
+        """Hand a ghost to SUMO's driver model, keeping its current speed."""
+        vehicle = self.api.vehicle
+        vehicle.setSpeedMode(agent_id, DRIVER_SPEED_MODE)
+        vehicle.setLaneChangeMode(agent_id, DRIVER_LANE_CHANGE_MODE)
+        vehicle.setSpeed(agent_id, -1.0)
+        vehicle.setPreviousSpeed(agent_id, float(speed_mps))
+        self.released.add(agent_id)
+
+    def remove(self, agent_id: str) -> None:
+        if agent_id in self.api.vehicle.getIDList():
+            self.api.vehicle.remove(agent_id)
+        self.length_m.pop(agent_id, None)
+        self.kind.pop(agent_id, None)
+        self.released.discard(agent_id)
+
+    def read(self) -> dict[str, np.ndarray]:
+        """Box-centre states ``[x, y, heading, speed]`` of every vehicle SUMO has now."""
+        results = self.api.vehicle.getAllSubscriptionResults()
+        pos_k, ang_k, spd_k = self._vars
+        out = {}
+        for agent_id, r in results.items():
+            if agent_id not in self.length_m:
+                continue
+            (fx, fy), ang, spd = r[pos_k], r[ang_k], r[spd_k]
+            h = float(sumo_angle_to_heading(ang))
+            cx, cy = front_to_centre(fx, fy, h, self.length_m[agent_id])
+            out[agent_id] = np.array([cx, cy, h, spd])
+        return out

@@ -1,0 +1,178 @@
+"""The episode metrics of DESIGN section 4, computed from what happened in an episode.
+
+Pure functions over arrays, so that they can be tested on hand-built traces without SUMO. Collision and
+off-road use sumo_scenarios.geometry, the same definitions as the training labels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sumo_scenarios.geometry import boxes_offroad, boxes_overlap, make_boxes
+from sumo_scenarios.route import Polyline
+
+STUCK_SPEED_MPS = 0.1
+STUCK_DURATION_S = 5.0
+EXPERT_MOVING_M = 1.0
+"""The expert 'was moving' in a window when it travelled at least this far in it."""
+SUCCESS_PROGRESS = 0.95
+SUCCESS_GOAL_RADIUS_M = 2.0
+STOPPED_AGENT_SPEED_MPS = 0.1
+EGO_FRONT_FRACTION = 0.25
+"""A contact inside the front quarter of the ego box is an ego-front (at-fault) collision."""
+
+
+@dataclass(frozen=True)
+class EpisodeTrace:
+    """What happened: ego and agent states at every step (A agents, S steps) and the plans made.
+
+    ``agent_states`` (A, S, 4), ``agent_valid`` (A, S), ``agent_sizes`` (A, 2); ``ego_states`` (S, 4),
+    ``ego_size`` (2,); ``expert_states`` (S, 4) the ego's log over the same steps; ``plan_steps`` (P,)
+    the steps at which the planner was called and ``plan_candidates`` their candidates (N, T, 4) each;
+    ``ego_on_lane`` (S,) whether the ego was within its route lanes (for lateral at-fault collisions).
+    """
+
+    dt_s: float
+    ego_states: np.ndarray = field(repr=False)
+    ego_size: np.ndarray = field(repr=False)
+    expert_states: np.ndarray = field(repr=False)
+    agent_ids: tuple[str, ...]
+    agent_states: np.ndarray = field(repr=False)
+    agent_valid: np.ndarray = field(repr=False)
+    agent_sizes: np.ndarray = field(repr=False)
+    ego_on_lane: np.ndarray = field(repr=False)
+    plan_steps: tuple[int, ...] = ()
+    plan_candidates: tuple[np.ndarray, ...] = field(default=(), repr=False)
+
+
+def agent_boxes(states: np.ndarray, valid: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """Boxes (A, S, 5) from states (A, S, 4), NaN where an agent is absent."""
+    boxes = np.concatenate([states[..., :3], np.broadcast_to(sizes[:, None, :], states.shape[:-1] + (2,))], axis=-1)
+    boxes = boxes.copy()
+    boxes[~valid] = np.nan
+    return boxes
+
+
+@dataclass(frozen=True)
+class Collision:
+    agent_id: str
+    step: int
+    at_fault: bool
+    kind: str  # "front", "stopped", "lateral", "rear-or-side"
+
+
+def collisions(trace: EpisodeTrace) -> list[Collision]:
+    """First contact of the ego with each agent, classified after nuPlan's at-fault rules."""
+    ego = make_boxes(*trace.ego_states[:, :3].T, *trace.ego_size)  # (S, 5)
+    others = agent_boxes(trace.agent_states, trace.agent_valid, trace.agent_sizes)  # (A, S, 5)
+    hit = boxes_overlap(ego[None], others)  # (A, S)
+    out = []
+    for a in np.flatnonzero(hit.any(axis=1)):
+        k = int(np.argmax(hit[a]))
+        out.append(_classify(trace, a, k, ego[k], others[a, k]))
+    return sorted(out, key=lambda c: (c.step, c.agent_id))
+
+
+def _classify(trace: EpisodeTrace, a: int, k: int, ego_box: np.ndarray, other_box: np.ndarray) -> Collision:
+    agent_id = trace.agent_ids[a]
+    ego_speed = trace.ego_states[k, 3]
+    other_speed = trace.agent_states[a, k, 3]
+    if other_speed < STOPPED_AGENT_SPEED_MPS and ego_speed >= STOPPED_AGENT_SPEED_MPS:
+        return Collision(agent_id, k, True, "stopped")
+    length = ego_box[3]
+    front = ego_box.copy()
+    shift = length * (1.0 - EGO_FRONT_FRACTION) / 2.0
+    front[0] += shift * np.cos(ego_box[2])
+    front[1] += shift * np.sin(ego_box[2])
+    front[3] = length * EGO_FRONT_FRACTION
+    if boxes_overlap(front, other_box):
+        return Collision(agent_id, k, True, "front")
+    if not trace.ego_on_lane[k]:
+        return Collision(agent_id, k, True, "lateral")
+    return Collision(agent_id, k, False, "rear-or-side")
+
+
+def offroad_steps(trace: EpisodeTrace, drivable_area) -> np.ndarray:
+    """Whether the ego had a corner more than the off-road threshold outside the drivable area, per step."""
+    ego = make_boxes(*trace.ego_states[:, :3].T, *trace.ego_size)
+    return boxes_offroad(drivable_area, ego)
+
+
+def is_stuck(trace: EpisodeTrace) -> bool:
+    """Slower than STUCK_SPEED_MPS for longer than STUCK_DURATION_S while the expert moved in that window."""
+    slow = trace.ego_states[:, 3] < STUCK_SPEED_MPS
+    need = int(round(STUCK_DURATION_S / trace.dt_s))
+    expert_xy = trace.expert_states[:, :2]
+    step_len = np.concatenate([[0.0], np.linalg.norm(np.diff(expert_xy, axis=0), axis=1)])
+    travelled = np.cumsum(step_len)
+    start = None
+    for i, m in enumerate(np.append(slow, False)):
+        if m and start is None:
+            start = i
+        elif not m and start is not None:
+            # every window of `need`+1 steps inside this slow run
+            for s in range(start, i - need):
+                if travelled[s + need] - travelled[s] >= EXPERT_MOVING_M:
+                    return True
+            start = None
+    return False
+
+
+def progress(trace: EpisodeTrace) -> float:
+    """The ego's arc length along the expert's path at the end over the expert's, clipped to [0, 1]."""
+    path = Polyline.from_points(trace.expert_states[:, :2])
+    if path.length_m <= 1e-6:
+        return 1.0
+    s = float(path.project(trace.ego_states[-1, :2]))
+    return float(np.clip(s / path.length_m, 0.0, 1.0))
+
+
+def distance_driven(trace: EpisodeTrace) -> float:
+    return float(np.linalg.norm(np.diff(trace.ego_states[:, :2], axis=0), axis=1).sum())
+
+
+def risk_factor(trace: EpisodeTrace) -> float:
+    """Mean over planning steps of the fraction of candidates that collide with the agents' realised futures.
+
+    Candidates are compared with what the agents actually did in the steps after the plan (the log under
+    replay, SUMO's drivers under reactive traffic), as far as the episode goes.
+    """
+    if not trace.plan_steps:
+        return 0.0
+    others = agent_boxes(trace.agent_states, trace.agent_valid, trace.agent_sizes)  # (A, S, 5)
+    steps = others.shape[1]
+    fractions = []
+    for k, cand in zip(trace.plan_steps, trace.plan_candidates, strict=True):
+        t = min(cand.shape[1], steps - 1 - k)
+        if t <= 0:
+            continue
+        c = make_boxes(*np.moveaxis(cand[:, :t, :3], -1, 0), *trace.ego_size)  # (N, t, 5)
+        future = np.swapaxes(others[:, k + 1: k + 1 + t], 0, 1)  # (t, A, 5)
+        hit = boxes_overlap(c[:, :, None, :], future[None]).any(axis=(1, 2))  # (N,)
+        fractions.append(hit.mean())
+    return float(np.mean(fractions)) if fractions else 0.0
+
+
+def episode_metrics(trace: EpisodeTrace, drivable_area) -> dict[str, float | int | bool]:
+    """Every metric of one episode as a flat dict (the columns of the results store)."""
+    hits = collisions(trace)
+    off = offroad_steps(trace, drivable_area)
+    prog = progress(trace)
+    near_goal = bool(np.linalg.norm(trace.ego_states[-1, :2] - trace.expert_states[-1, :2]) <= SUCCESS_GOAL_RADIUS_M)
+    collided = bool(hits)
+    return {
+        "collision": collided,
+        "collisions": len(hits),
+        "at_fault_collision": any(c.at_fault for c in hits),
+        "at_fault_collisions": sum(c.at_fault for c in hits),
+        "first_collision_step": hits[0].step if hits else -1,
+        "offroad": bool(off.any()),
+        "offroad_steps": int(off.sum()),
+        "stuck": is_stuck(trace),
+        "progress": prog,
+        "success": (prog >= SUCCESS_PROGRESS or near_goal) and not collided,
+        "distance_m": distance_driven(trace),
+        "risk_factor": risk_factor(trace),
+    }

@@ -1,0 +1,97 @@
+"""One SUMO simulation per process, started and always closed by a context manager.
+
+The command line is built by a pure function (``sumo_command``) so that a test can check it without
+starting SUMO. libsumo is the default backend; TraCI over a socket is available for comparison.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+
+STEP_S = 0.1
+CAR_FOLLOW_MODEL = "IDM"
+"""Car-following model of the SUMO-driven (reactive) vehicles."""
+
+
+@dataclass(frozen=True)
+class SumoOptions:
+    """What a run may change on the SUMO command line; the evaluation options are fixed."""
+
+    seed: int = 0
+    step_s: float = STEP_S
+    begin_s: float = 0.0
+    car_follow_model: str = CAR_FOLLOW_MODEL
+    fcd_file: Path | None = None
+    extra_args: tuple[str, ...] = field(default_factory=tuple)
+
+
+def sumo_binary() -> str:
+    import sumolib
+
+    return sumolib.checkBinary("sumo")
+
+
+def sumo_command(net_file: str | Path, options: SumoOptions, binary: str = "sumo") -> list[str]:
+    """The SUMO command line for an evaluation run.
+
+    Fixed: collisions are only reported (the bridge scores them itself), with no minimum gap and also
+    inside junctions, and vehicles are never teleported, so that stuck is measured.
+    """
+    cmd = [
+        binary,
+        "--net-file", str(net_file),
+        "--seed", str(int(options.seed)),
+        "--step-length", f"{options.step_s:g}",
+        "--begin", f"{options.begin_s:.3f}",
+        "--collision.action", "warn",
+        "--collision.mingap-factor", "0",
+        "--collision.check-junctions", "true",
+        "--time-to-teleport", "-1",
+        "--carfollow.model", options.car_follow_model,
+        "--no-step-log", "true",
+        "--no-warnings", "true",
+        "--duration-log.disable", "true",
+    ]
+    if options.fcd_file is not None:
+        cmd += ["--fcd-output", str(options.fcd_file)]
+    cmd += list(options.extra_args)
+    return cmd
+
+
+_ACTIVE: list[SumoSession] = []
+
+
+class SumoSession:
+    """A running SUMO. ``api`` is the libsumo (or traci) module to call; SUMO closes on every exit path."""
+
+    def __init__(self, net_file: str | Path, options: SumoOptions = SumoOptions(), backend: str = "libsumo"):
+        if backend not in ("libsumo", "traci"):
+            raise ValueError(f"backend must be 'libsumo' or 'traci', got {backend!r}")
+        self.command = sumo_command(net_file, options, sumo_binary())
+        self.backend = backend
+        self.api: ModuleType | None = None
+        self.version = ""
+
+    def __enter__(self) -> SumoSession:
+        if _ACTIVE:
+            raise RuntimeError("a SUMO session is already open in this process (libsumo runs one per process)")
+        api = importlib.import_module(self.backend)
+        api.start(self.command)
+        _ACTIVE.append(self)
+        self.api = api
+        self.version = api.getVersion()[1]
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self.api is not None:
+            try:
+                self.api.close()
+            finally:
+                self.api = None
+                _ACTIVE.remove(self)
