@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 
+from sumo_scenarios.netbuild import sumo_binary
+
 STEP_S = 0.1
 CAR_FOLLOW_MODEL = "IDM"
 """Car-following model of the SUMO-driven (reactive) vehicles."""
@@ -26,12 +28,6 @@ class SumoOptions:
     car_follow_model: str = CAR_FOLLOW_MODEL
     fcd_file: Path | None = None
     extra_args: tuple[str, ...] = field(default_factory=tuple)
-
-
-def sumo_binary() -> str:
-    import sumolib
-
-    return sumolib.checkBinary("sumo")
 
 
 def sumo_command(net_file: str | Path, options: SumoOptions, binary: str = "sumo") -> list[str]:
@@ -70,7 +66,7 @@ class SumoSession:
     def __init__(self, net_file: str | Path, options: SumoOptions = SumoOptions(), backend: str = "libsumo"):
         if backend not in ("libsumo", "traci"):
             raise ValueError(f"backend must be 'libsumo' or 'traci', got {backend!r}")
-        self.command = sumo_command(net_file, options, sumo_binary())
+        self.command = sumo_command(net_file, options, sumo_binary("sumo"))
         self.backend = backend
         self.api: ModuleType | None = None
         self.version = ""

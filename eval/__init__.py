@@ -1,0 +1,1 @@
+"""Many episodes and what they add up to: batch runs, results, tables, reports and the command line."""

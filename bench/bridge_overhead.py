@@ -1,0 +1,119 @@
+"""What the bridge costs on top of SUMO: one recording replayed three ways in one run.
+
+(a) bare libsumo moving every logged agent each step, no metrics;
+(b) the full bridge (run_episode) with the expert ego and all metrics;
+(c) the same as (a) over TraCI's socket.
+
+Prints the wall times and the ratios, and exits non-zero when (b)/(a) exceeds the target.
+
+    python bench/bridge_overhead.py [--scenario ID] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+
+import numpy as np
+
+TARGET_BRIDGE_RATIO = 1.3
+
+
+def bare_replay(backend: str, recording, scenario, dt_s: float = 0.1) -> float:
+    """Seconds to replay the scenario's window moving every logged agent each step, nothing else."""
+    import importlib
+
+    from bridge.session import SumoOptions, sumo_command
+    from sumo_scenarios.netbuild import sumo_binary
+    from sumo_scenarios.sumo_frame import centre_to_front, heading_to_sumo_angle
+    from sumo_scenarios.tracks import tracks_from_log
+
+    t0 = scenario.start_s - scenario.history_s
+    tracks = tracks_from_log(recording.log, t0, scenario.end_s, dt_s)
+    edge = next(lane.edge_id for lane in recording.roadmap.drivable_lanes() if not lane.internal)
+    api = importlib.import_module(backend)
+    start = time.perf_counter()
+    api.start(sumo_command(recording.net_path, SumoOptions(step_s=dt_s, begin_s=t0), sumo_binary("sumo")))
+    try:
+        api.route.add("r", [edge])
+        present: set[int] = set()
+        fx, fy = centre_to_front(tracks.states[..., 0], tracks.states[..., 1], tracks.states[..., 2],
+                                 tracks.sizes[:, 0:1])
+        angle = heading_to_sumo_angle(tracks.states[..., 2])
+        for k in range(tracks.steps):
+            for a in np.flatnonzero(tracks.valid[:, k]):
+                agent_id = tracks.ids[a]
+                if a not in present:
+                    api.vehicle.add(agent_id, "r", depart="now")
+                    api.vehicle.setLength(agent_id, float(tracks.sizes[a, 0]))
+                    api.vehicle.setWidth(agent_id, float(tracks.sizes[a, 1]))
+                    api.vehicle.setSpeedMode(agent_id, 32)
+                    api.vehicle.setLaneChangeMode(agent_id, 0)
+                    present.add(a)
+                api.vehicle.moveToXY(agent_id, "", 0, float(fx[a, k]), float(fy[a, k]), float(angle[a, k]), 2)
+                api.vehicle.setSpeed(agent_id, float(tracks.states[a, k, 3]))
+            for a in [a for a in present if not tracks.valid[a, k]]:
+                api.vehicle.remove(tracks.ids[a])
+                present.discard(a)
+            api.simulationStep()
+    finally:
+        api.close()
+    return time.perf_counter() - start
+
+
+def full_bridge(recording, scenario) -> float:
+    from bridge.episode import EpisodeConfig, run_episode
+    from planner.registry import make_planner
+
+    start = time.perf_counter()
+    run_episode(recording, scenario, make_planner("expert"), EpisodeConfig(traffic="replay"))
+    return time.perf_counter() - start
+
+
+def busiest_scenario(pairs):
+    """The scenario whose window holds the most agents: where the bridge's per-agent work shows."""
+    from sumo_scenarios.tracks import tracks_from_log
+
+    def agents(pair):
+        rec, sc = pair
+        return len(tracks_from_log(rec.log, sc.start_s - sc.history_s, sc.end_s, 0.1).ids)
+
+    return max(pairs, key=agents)
+
+
+def main(argv=None) -> int:
+    from sumo_scenarios.catalog import resolve_scenario, select_scenarios
+    from sumo_scenarios.families import build_families
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default=None, help="scenario id (default: the busiest bundled one)")
+    parser.add_argument("--selection", default="tiny", help="where to look for the busiest scenario")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+    if args.scenario:
+        recording, scenario = resolve_scenario(args.scenario)
+    else:
+        build_families([args.selection.split(":")[0]])
+        recording, scenario = busiest_scenario(select_scenarios(args.selection))
+    recording.log, recording.roadmap  # load once, outside the timings  # noqa: B018
+    times = {"a": [], "b": [], "c": []}
+    for _ in range(args.repeats):  # interleaved, so that machine noise hits all three alike
+        times["a"].append(bare_replay("libsumo", recording, scenario))
+        times["b"].append(full_bridge(recording, scenario))
+        times["c"].append(bare_replay("traci", recording, scenario))
+    med = {k: statistics.median(v) for k, v in times.items()}
+    steps = int(round((scenario.end_s - scenario.start_s + scenario.history_s) / 0.1)) + 1
+    print(f"scenario {scenario.id}: {steps} steps, median of {args.repeats} runs")
+    print(f"  (a) bare libsumo replay      {med['a'] * 1e3:8.1f} ms")
+    print(f"  (b) full bridge + metrics    {med['b'] * 1e3:8.1f} ms")
+    print(f"  (c) bare replay over TraCI   {med['c'] * 1e3:8.1f} ms")
+    ratio = med["b"] / med["a"]
+    print(f"  (b)/(a) = {ratio:.2f}  (target <= {TARGET_BRIDGE_RATIO})")
+    print(f"  (c)/(a) = {med['c'] / med['a']:.2f}  (what libsumo saves over the socket)")
+    return 0 if ratio <= TARGET_BRIDGE_RATIO else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
