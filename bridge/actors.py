@@ -101,6 +101,7 @@ class Actors:
 
     def remove(self, agent_id: str) -> None:
         if agent_id in self.api.vehicle.getIDList():
+            self.api.vehicle.unsubscribe(agent_id)  # a subscription to a removed vehicle fails the next step
             self.api.vehicle.remove(agent_id)
         self.length_m.pop(agent_id, None)
         self.kind.pop(agent_id, None)

@@ -161,9 +161,14 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
                 states[a, k] = s
                 valid[a, k] = True
             sumo_pairs.update((c.collider, c.victim) for c in api.simulation.getCollisions() if ids[ego] in (c.collider, c.victim))
-            vanished = np.flatnonzero(released & in_sumo & ~valid[:, k])
+            # SUMO removes a vehicle that reaches the end of its route: a released one is gone for good,
+            # a ghost whose log goes on (off the end of the net) is added again at the next step.
+            vanished = in_sumo & ~valid[:, k]
             in_sumo[vanished] = False
-            gone[vanished] = True
+            gone[vanished & released] = True
+            if vanished[ego]:  # the ego drove off the end of the net: it is where it was put
+                states[ego, k] = ego_state
+                valid[ego, k] = True
             if k < history_steps:
                 continue
             for a in np.flatnonzero(in_sumo & drives & ~released & valid[:, k]):
