@@ -107,16 +107,15 @@ class Actors:
         self.kind.pop(agent_id, None)
         self.released.discard(agent_id)
 
-    def read(self) -> dict[str, np.ndarray]:
-        """Box-centre states ``[x, y, heading, speed]`` of every vehicle SUMO has now."""
+    def read(self) -> tuple[list[str], np.ndarray]:
+        """The ids of every agent SUMO has now and their box-centre states (n, 4) ``[x, y, heading, speed]``."""
         results = self.api.vehicle.getAllSubscriptionResults()
         pos_k, ang_k, spd_k = self._vars
-        out = {}
-        for agent_id, r in results.items():
-            if agent_id not in self.length_m:
-                continue
-            (fx, fy), ang, spd = r[pos_k], r[ang_k], r[spd_k]
-            h = float(sumo_angle_to_heading(ang))
-            cx, cy = front_to_centre(fx, fy, h, self.length_m[agent_id])
-            out[agent_id] = np.array([cx, cy, h, spd])
-        return out
+        ids = [a for a in results if a in self.length_m]
+        if not ids:
+            return ids, np.zeros((0, 4))
+        raw = np.array([(*results[a][pos_k], results[a][ang_k], results[a][spd_k]) for a in ids])
+        heading = sumo_angle_to_heading(raw[:, 2])
+        lengths = np.array([self.length_m[a] for a in ids])
+        cx, cy = front_to_centre(raw[:, 0], raw[:, 1], heading, lengths)
+        return ids, np.column_stack([cx, cy, heading, raw[:, 3]])

@@ -114,6 +114,7 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
     roadmap = recording.roadmap
     mode = traffic_mode(config.traffic)
     ids = tracks.ids
+    index = {agent_id: a for a, agent_id in enumerate(ids)}
     n = len(ids)
     states = np.zeros((n, last + 1, 4))
     valid = np.zeros((n, last + 1), dtype=bool)
@@ -156,10 +157,10 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
             ego_state = tracks.states[ego, k] if plan is None else plan.trajectory[min(k - plan_step - 1, plan.trajectory.shape[0] - 1)]
             actors.move([ids[ego]], ego_state[None])
             api.simulationStep()
-            for agent_id, s in actors.read().items():
-                a = tracks.index(agent_id)
-                states[a, k] = s
-                valid[a, k] = True
+            read_ids, read_states = actors.read()
+            rows = [index[agent_id] for agent_id in read_ids]
+            states[rows, k] = read_states
+            valid[rows, k] = True
             sumo_pairs.update((c.collider, c.victim) for c in api.simulation.getCollisions() if ids[ego] in (c.collider, c.victim))
             # SUMO removes a vehicle that reaches the end of its route: a released one is gone for good,
             # a ghost whose log goes on (off the end of the net) is added again at the next step.

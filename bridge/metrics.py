@@ -133,26 +133,41 @@ def distance_driven(trace: EpisodeTrace) -> float:
     return float(np.linalg.norm(np.diff(trace.ego_states[:, :2], axis=0), axis=1).sum())
 
 
+RISK_CHUNK_ELEMENTS = 2_000_000
+"""Candidate x time x agent comparisons per vectorised batch: bounds the memory of risk_factor."""
+
+
 def risk_factor(trace: EpisodeTrace) -> float:
     """Mean over planning steps of the fraction of candidates that collide with the agents' realised futures.
 
     Candidates are compared with what the agents actually did in the steps after the plan (the log under
     replay, SUMO's drivers under reactive traffic), as far as the episode goes.
     """
-    if not trace.plan_steps:
-        return 0.0
     others = agent_boxes(trace.agent_states, trace.agent_valid, trace.agent_sizes)  # (A, S, 5)
-    steps = others.shape[1]
+    n_agents, steps = others.shape[:2]
+    plans = [(k, c) for k, c in zip(trace.plan_steps, trace.plan_candidates, strict=True) if k < steps - 1]
+    if not plans:
+        return 0.0
+    if n_agents == 0:
+        return 0.0
+    padded = np.concatenate([others, np.full((n_agents, 1, 5), np.nan)], axis=1)  # step S is "absent"
     fractions = []
-    for k, cand in zip(trace.plan_steps, trace.plan_candidates, strict=True):
-        t = min(cand.shape[1], steps - 1 - k)
-        if t <= 0:
-            continue
-        c = make_boxes(*np.moveaxis(cand[:, :t, :3], -1, 0), *trace.ego_size)  # (N, t, 5)
-        future = np.swapaxes(others[:, k + 1: k + 1 + t], 0, 1)  # (t, A, 5)
-        hit = boxes_overlap(c[:, :, None, :], future[None]).any(axis=(1, 2))  # (N,)
-        fractions.append(hit.mean())
-    return float(np.mean(fractions)) if fractions else 0.0
+    i = 0
+    while i < len(plans):
+        n, t = plans[i][1].shape[:2]
+        per_plan = n * t * n_agents
+        j = i
+        while j < len(plans) and plans[j][1].shape[:2] == (n, t) and (j - i + 1) * per_plan <= max(RISK_CHUNK_ELEMENTS, per_plan):
+            j += 1
+        ks = np.array([k for k, _ in plans[i:j]])
+        cand = np.stack([c for _, c in plans[i:j]])  # (P, N, T, 4)
+        boxes = make_boxes(*np.moveaxis(cand[..., :3], -1, 0), *trace.ego_size)  # (P, N, T, 5)
+        future_steps = np.minimum(ks[:, None] + 1 + np.arange(t), steps)  # (P, T); S = past the end
+        future = np.moveaxis(padded[:, future_steps], 0, 2)  # (P, T, A, 5)
+        hit = boxes_overlap(boxes[:, :, :, None, :], future[:, None]).any(axis=(2, 3))  # (P, N)
+        fractions.extend(hit.mean(axis=1))
+        i = j
+    return float(np.mean(fractions))
 
 
 def episode_metrics(trace: EpisodeTrace, drivable_area) -> dict[str, float | int | bool]:

@@ -21,7 +21,7 @@ def test_sumo_reports_the_logged_box_centre(tiny_net, heading_deg):
         for _ in range(3):
             actors.move(ids, states)
             session.api.simulationStep()
-        read = actors.read()
+        read = dict(zip(*actors.read(), strict=True))
     for i, agent_id in enumerate(ids):
         got = read[agent_id]
         assert np.hypot(*(got[:2] - places[i])) < 0.01
