@@ -36,7 +36,8 @@ class Polyline:
     def from_points(xy: np.ndarray, speed_limit_mps: np.ndarray | float = np.inf) -> Polyline:
         xy = np.asarray(xy, dtype=float)
         speed = np.broadcast_to(np.asarray(speed_limit_mps, dtype=float), (len(xy),)).copy()
-        keep = np.concatenate([[True], np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-6])
+        # Of two equal points (where lanes join) keep the later one: it carries the next lane's speed limit.
+        keep = np.concatenate([np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-6, [True]])
         xy, speed = xy[keep], speed[keep]
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
         return Polyline(xy, s, speed)

@@ -1,0 +1,305 @@
+"""Route following with the Intelligent Driver Model, closed loop through the kinematic bicycle model.
+
+The machinery here is shared by the ``idm`` planner (one proposal on the route centre line) and
+the ``pdm`` planner (many proposals: lateral offsets x target speeds). Every proposal is stepped
+through ``kinematics.step`` with two controllers, vectorised over proposals:
+
+- lateral: the reference line starts at the ego's current lateral offset and direction and blends
+  into the proposal's offset over ``BLEND_TIME_S`` of driving (a cubic Hermite curve: no jump, no
+  kink), instead of jumping onto the line. Replanned every step, this steers with curvature
+  ``6 (offset - d) / D^2 - 4 d' / D`` (D the blend length): a damped approach (damping 0.82) that
+  settles within ~1.5 blend times. A Stanley-style tracker follows the reference: it steers
+  along the reference's curvature (so it does not cut corners) plus a correction towards the
+  approach heading ``-atan(error / L)``, ``curvature = kappa_ref + 4 (approach - heading error) / L``
+  with ``L = TRACKING_TIME_S * v``. Linearised, the error obeys ``e'' + (4/L) e' + (4/L^2) e = 0``
+  along the path: critically damped.
+- longitudinal: IDM (Treiber et al. 2000) with the desired speed from the lane speed limits along
+  the route (and the curvature), lowered ahead of a slower stretch so that the car brakes gently
+  into it, behind every agent whose current box overlaps the proposal's corridor ahead of the
+  ego; agents move at constant velocity along the path.
+
+The route is handled in path coordinates on a window of it resampled every ``PATH_SPACING_M``:
+``s`` the arc length along the route, ``d`` the signed lateral offset (positive to the left).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.kinematics import DEFAULT_LIMITS, BicycleLimits, step_np
+from planner.plan import Plan
+from planner.scene import HORIZON_S, Scene
+from sumo_scenarios.geometry import box_corners, wrap_angle
+from sumo_scenarios.route import Polyline
+
+IDM_HEADWAY_S = 1.5
+IDM_MIN_GAP_M = 2.0
+IDM_MAX_ACCEL_MPS2 = 1.5
+IDM_COMFORT_DECEL_MPS2 = 2.0
+IDM_EXPONENT = 4
+IDM_MIN_DESIRED_SPEED_MPS = 0.1
+"""Floor of the desired speed, so that (v / v0) stays finite."""
+IDM_GAP_FLOOR_M = 0.1
+"""Gaps are floored here: a smaller (or negative, i.e. overlapping) gap already means full braking."""
+
+CURVE_LAT_ACCEL_MPS2 = 3.0
+"""Lateral acceleration that sets the desired speed in a curve (comfortable, and below the yaw-rate
+limit of 1 rad/s down to radii of 3 m)."""
+LIMIT_PREVIEW_DECEL_MPS2 = 1.0
+"""Deceleration of the desired-speed profile ahead of a lower limit. Gentler than IDM's b because
+IDM's free-road term brakes only once v exceeds v0: at 1 m/s^2 it lags the profile by ~13 %."""
+
+BLEND_TIME_S = 2.0
+"""Driving time over which the reference line moves from the ego's offset to the proposal's."""
+BLEND_MIN_M = 5.0
+"""Blend length from standstill (a car cannot move sideways without driving)."""
+TRACKING_TIME_S = 0.8
+"""Tracker distance per speed: an error to the reference is 95 % gone after 2.4 L / v = 1.9 s."""
+TRACKING_MIN_M = 2.0
+"""Tracker distance at low speed: shorter would make the steering twitch at a few cm of offset."""
+CURVATURE_SMOOTHING_M = 3.0
+"""The path curvature is averaged over this length: polyline vertices would give spikes."""
+
+PATH_SPACING_M = 1.0
+PATH_BEHIND_M = 10.0
+"""Route kept behind the ego, so that a projection just behind it is still on the window."""
+PATH_AHEAD_MARGIN_M = 30.0
+"""Route kept beyond the farthest reach within the horizon, for the leaders ahead of it."""
+
+TRACKING_RADIUS_M = 3.0
+"""How far beyond the longest possible step the ego is looked for from its last arc length."""
+
+DEFAULT_LANE_WIDTH_M = 3.2
+
+
+@dataclass(frozen=True)
+class PathWindow:
+    """A stretch of the route resampled every ``PATH_SPACING_M``; all arrays are (P, ...)."""
+
+    s_m: np.ndarray = field(repr=False)  # (P,) arc length along the whole route
+    xy: np.ndarray = field(repr=False)  # (P, 2)
+    heading_rad: np.ndarray = field(repr=False)  # (P,) unwrapped, so that it interpolates
+    curvature_1pm: np.ndarray = field(repr=False)  # (P,) left turns positive
+    desired_speed_mps: np.ndarray = field(repr=False)  # (P,) speed limit, lowered ahead of slower stretches
+    _seg_dir: np.ndarray = field(init=False, repr=False)  # (P-1, 2) unit direction of each segment
+    _seg_len: np.ndarray = field(init=False, repr=False)  # (P-1,)
+
+    def __post_init__(self):
+        seg = np.diff(self.xy, axis=0)
+        length = np.maximum(np.hypot(seg[:, 0], seg[:, 1]), 1e-12)
+        object.__setattr__(self, "_seg_dir", seg / length[:, None])
+        object.__setattr__(self, "_seg_len", length)
+
+    def project(self, xy: np.ndarray, near_s_m=None, radius_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Arc length ``s`` and signed lateral offset ``d`` (left positive) of points (..., 2).
+
+        With ``near_s_m`` (one per point) only the segments within ``radius_m`` of that arc length
+        are searched: faster, and a point tracked along a route that comes back near itself (a
+        U-turn) does not jump onto the other leg.
+        """
+        pts = np.asarray(xy, dtype=float)
+        flat = pts.reshape(-1, 2)
+        n_seg = len(self.s_m) - 1
+        if near_s_m is None:
+            idx = np.broadcast_to(np.arange(n_seg), (len(flat), n_seg))
+        else:
+            half = int(np.ceil(radius_m / PATH_SPACING_M)) + 1
+            centre = np.rint((np.ravel(near_s_m) - self.s_m[0]) / PATH_SPACING_M).astype(int)
+            idx = np.minimum(np.maximum(centre[:, None] + np.arange(-half, half + 1), 0), n_seg - 1)
+        rel = flat[:, None] - self.xy[idx]  # (M, K, 2) from each segment's start
+        direction, length = self._seg_dir[idx], self._seg_len[idx]
+        along_raw = rel[..., 0] * direction[..., 0] + rel[..., 1] * direction[..., 1]
+        along = np.minimum(np.maximum(along_raw, 0.0), length)
+        across = direction[..., 0] * rel[..., 1] - direction[..., 1] * rel[..., 0]
+        # Squared distance to the segment: across^2, plus the overshoot beyond an end.
+        best = np.argmin(across**2 + (along_raw - along) ** 2, axis=1)
+        rows = np.arange(len(flat))
+        s = self.s_m[idx[rows, best]] + along[rows, best]
+        return s.reshape(pts.shape[:-1]), across[rows, best].reshape(pts.shape[:-1])
+
+
+def path_window(route: Polyline, s_from_m: float, s_to_m: float) -> PathWindow:
+    """The stretch [s_from, s_to] of a route (extended straight beyond its ends) as a PathWindow."""
+    s = np.arange(s_from_m, s_to_m + PATH_SPACING_M, PATH_SPACING_M)
+    xy = route.interpolate(s)
+    # Central differences: smoother at the route's vertices than segment headings.
+    dx, dy = np.gradient(xy[:, 0]), np.gradient(xy[:, 1])
+    heading = np.unwrap(np.arctan2(dy, dx))
+    width = max(1, round(CURVATURE_SMOOTHING_M / PATH_SPACING_M))
+    curvature = np.convolve(np.gradient(heading, s), np.full(width, 1.0 / width), mode="same")
+    limit = route.speed_limit(np.clip(s, 0.0, route.length_m))
+    limit = np.minimum(limit, np.sqrt(CURVE_LAT_ACCEL_MPS2 / np.maximum(np.abs(curvature), 1e-9)))
+    # Highest speed from which every later limit is reachable at the preview deceleration:
+    # v(s)^2 = min over s' >= s of (limit(s')^2 + 2 b (s' - s)), a reversed running minimum.
+    reach = limit**2 + 2.0 * LIMIT_PREVIEW_DECEL_MPS2 * s
+    running_min = np.minimum.accumulate(reach[::-1])[::-1]
+    desired = np.sqrt(np.maximum(running_min - 2.0 * LIMIT_PREVIEW_DECEL_MPS2 * s, 0.0))
+    return PathWindow(s, xy, heading, curvature, desired)
+
+
+def window_around(
+    route: Polyline, state: np.ndarray, horizon_s: float, limits: BicycleLimits
+) -> tuple[PathWindow, float]:
+    """The route window that an ego at ``state`` can use within the horizon, and the ego's arc length."""
+    s_ego = float(route.project(state[:2]))
+    reach = (state[3] + limits.max_accel_mps2 * horizon_s) * horizon_s
+    reach = min(reach, limits.max_speed_mps * horizon_s)
+    return path_window(route, s_ego - PATH_BEHIND_M, s_ego + reach + PATH_AHEAD_MARGIN_M), s_ego
+
+
+@dataclass(frozen=True)
+class PathObstacles:
+    """The other agents in path coordinates: centre, rear and lateral extent of each box (A,)."""
+
+    s_centre_m: np.ndarray
+    s_rear_m: np.ndarray
+    d_min_m: np.ndarray
+    d_max_m: np.ndarray
+    speed_along_mps: np.ndarray
+
+
+def path_obstacles(window: PathWindow, boxes: np.ndarray, speeds_mps: np.ndarray) -> PathObstacles:
+    """Project agent boxes (A, 5) with speeds (A,) onto the window; invalid (NaN) boxes must be dropped."""
+    s_c, _ = window.project(boxes[:, :2])
+    s_corner, d_corner = window.project(box_corners(boxes))  # (A, 4)
+    path_heading = np.interp(s_c, window.s_m, window.heading_rad)
+    # Oncoming agents are treated as stopped: IDM has no notion of a negative leader speed.
+    along = np.maximum(speeds_mps * np.cos(wrap_angle(boxes[:, 2] - path_heading)), 0.0)
+    return PathObstacles(s_c, s_corner.min(-1), d_corner.min(-1), d_corner.max(-1), along)
+
+
+def scene_obstacles(scene: Scene, window: PathWindow) -> tuple[PathObstacles, np.ndarray]:
+    """The agents present now in path coordinates, and their indices in ``scene.agents``."""
+    valid = np.flatnonzero(scene.agents.valid[:, -1])
+    boxes = scene.agents.boxes_now()[valid]
+    return path_obstacles(window, boxes, scene.agents.states[valid, -1, 3]), valid
+
+
+def idm_interaction(speed_mps, gap_m, leader_speed_mps) -> np.ndarray:
+    """IDM's braking term (s* / s)^2 with s* = s0 + max(0, v T + v dv / (2 sqrt(a b))); broadcasts."""
+    v = np.asarray(speed_mps, dtype=float)
+    closing = v * (v - leader_speed_mps) / (2.0 * np.sqrt(IDM_MAX_ACCEL_MPS2 * IDM_COMFORT_DECEL_MPS2))
+    desired_gap = IDM_MIN_GAP_M + np.maximum(0.0, v * IDM_HEADWAY_S + closing)
+    return (desired_gap / np.maximum(gap_m, IDM_GAP_FLOOR_M)) ** 2
+
+
+def idm_accel(speed_mps, desired_speed_mps, interaction) -> np.ndarray:
+    """IDM acceleration a (1 - (v / v0)^4 - interaction); ``interaction`` 0 on a free road."""
+    v0 = np.maximum(desired_speed_mps, IDM_MIN_DESIRED_SPEED_MPS)
+    free = (np.asarray(speed_mps, dtype=float) / v0) ** IDM_EXPONENT
+    return IDM_MAX_ACCEL_MPS2 * (1.0 - free - interaction)
+
+
+def follow_paths(
+    window: PathWindow,
+    state0: np.ndarray,
+    offsets_m: np.ndarray,
+    speed_fractions: np.ndarray,
+    obstacles: PathObstacles,
+    corridor_half_width_m: np.ndarray | float,
+    ego_length_m: float,
+    steps: int,
+    dt_s: float,
+    limits: BicycleLimits = DEFAULT_LIMITS,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Closed-loop rollouts of N proposals from one ego state (4,).
+
+    Proposal n blends from the ego's lateral offset into the centre line shifted by ``offsets_m[n]``
+    at ``speed_fractions[n]`` of the desired speed, behind the agents whose lateral extent overlaps
+    its corridor ``offset +- corridor_half_width`` and whose centre is ahead of the ego's now.
+    Returns the states (N, T, 4) and the ego's arc length along the route (N, T + 1), from now to
+    the last step.
+    """
+    offsets = np.asarray(offsets_m, dtype=float)
+    fractions = np.asarray(speed_fractions, dtype=float)
+    n = len(offsets)
+    state = np.broadcast_to(np.asarray(state0, dtype=float), (n, 4)).copy()
+    s_now, d = window.project(state[:, :2])
+    half = np.broadcast_to(np.asarray(corridor_half_width_m, dtype=float), (n,))
+    lo, hi = (offsets - half)[:, None], (offsets + half)[:, None]
+    lateral = (obstacles.d_max_m >= lo) & (obstacles.d_min_m <= hi)
+    followed = lateral & (obstacles.s_centre_m > s_now[:, None])  # (N, A)
+    # Only agents that some proposal follows take part in the loop.
+    leaders = np.flatnonzero(followed.any(axis=0))
+    followed = followed[:, leaders]
+    rear, leader_speed = obstacles.s_rear_m[leaders], obstacles.speed_along_mps[leaders]
+    table = _reference_table(window, state[0], float(s_now[0]), float(d[0]), offsets, fractions)
+    rows = np.arange(n)
+    states, s_trace = [], [s_now]
+    s = s_now
+    for k in range(steps):
+        v = state[:, 3]
+        # The reference at s, interpolated in the table (a uniform grid).
+        pos = (s - window.s_m[0]) / PATH_SPACING_M
+        i0 = np.minimum(np.maximum(pos.astype(int), 0), len(window.s_m) - 2)
+        frac = np.minimum(np.maximum(pos - i0, 0.0), 1.0)[:, None]
+        ref, ref_heading, kappa, desired = (table[rows, i0] * (1.0 - frac) + table[rows, i0 + 1] * frac).T
+        dist = np.maximum(TRACKING_TIME_S * v, TRACKING_MIN_M)
+        approach = -np.arctan((d - ref) / dist)
+        yaw_rate = v * (kappa + 4.0 * (approach - wrap_angle(state[:, 2] - ref_heading)) / dist)
+        # IDM behind every followed agent, each at constant speed along the path.
+        gap = rear + leader_speed * (k * dt_s) - (s[:, None] + ego_length_m / 2.0)
+        interaction = np.where(followed, idm_interaction(v[:, None], gap, leader_speed), 0.0)
+        accel = idm_accel(v, desired, interaction.max(axis=1, initial=0.0))
+        state = step_np(state, accel, yaw_rate, dt_s, limits)
+        s, d = window.project(state[:, :2], s, TRACKING_RADIUS_M + limits.max_speed_mps * dt_s)
+        states.append(state)
+        s_trace.append(s)
+    return np.stack(states, axis=1), np.stack(s_trace, axis=1)
+
+
+def _reference_table(window: PathWindow, state0: np.ndarray, s0_m: float, d0_m: float,
+                     offsets: np.ndarray, fractions: np.ndarray) -> np.ndarray:
+    """Per proposal and window point (N, P, 4): reference offset, heading, curvature, desired speed.
+
+    The reference is the cubic Hermite from the ego's offset ``d0`` and direction at ``s0`` to the
+    proposal's offset with slope 0 at ``s0 + blend``, then the offset line; its slope turns the
+    path heading and its curvature adds to the path's.
+    """
+    blend_m = max(float(state0[3]) * BLEND_TIME_S, BLEND_MIN_M)
+    start_error = wrap_angle(state0[2] - np.interp(s0_m, window.s_m, window.heading_rad))
+    tangent = blend_m * np.tan(np.clip(start_error, -1.0, 1.0))  # Hermite tangent: slope x length
+    shift = (d0_m - offsets)[:, None]  # (N, 1) what the blend removes
+    u = np.clip((window.s_m - s0_m) / blend_m, 0.0, 1.0)  # (P,)
+    inside = window.s_m - s0_m < blend_m
+    ref = offsets[:, None] + shift * (2 * u**3 - 3 * u**2 + 1) + tangent * (u**3 - 2 * u**2 + u)
+    slope = (shift * (6 * u**2 - 6 * u) + tangent * (3 * u**2 - 4 * u + 1)) / blend_m
+    curvature = np.where(inside, (shift * (12 * u - 6) + tangent * (6 * u - 4)) / blend_m**2, 0.0)
+    heading = window.heading_rad + np.arctan(slope)
+    desired = fractions[:, None] * window.desired_speed_mps
+    return np.stack([ref, heading, window.curvature_1pm + curvature, desired], axis=-1)
+
+
+def route_lane_width_m(scene: Scene) -> float:
+    """The narrowest lane width along the route (the corridor must fit the tightest lane)."""
+    widths = [scene.roadmap.lanes[lid].width_m for lid in scene.route_lanes if lid in scene.roadmap.lanes]
+    return min(widths) if widths else DEFAULT_LANE_WIDTH_M
+
+
+class IDMPlanner:
+    """Follows the route centre line with IDM behind the nearest agent in the lane ahead.
+
+    The corridor is the route buffered by half a lane width: an agent whose box reaches into the
+    ego's lane ahead is followed (and stopped behind when it stands), one in the next lane is not.
+    """
+
+    name = "idm"
+
+    def __init__(self, horizon_s: float = HORIZON_S, limits: BicycleLimits = DEFAULT_LIMITS):
+        self.horizon_s = horizon_s
+        self.limits = limits
+
+    def reset(self, scenario, recording) -> None:
+        """Nothing to prepare: the route and the agents come with every scene."""
+
+    def plan(self, scene: Scene) -> Plan:
+        steps = round(self.horizon_s / scene.dt_s)
+        window, _ = window_around(scene.route, scene.ego_now, self.horizon_s, self.limits)
+        obstacles, _ = scene_obstacles(scene, window)
+        states, _ = follow_paths(
+            window, scene.ego_now, np.zeros(1), np.ones(1), obstacles,
+            route_lane_width_m(scene) / 2.0, float(scene.ego_size[0]), steps, scene.dt_s, self.limits,
+        )
+        return Plan.single(states[0])
