@@ -63,3 +63,15 @@ def test_polyline_projection_and_interpolation():
     np.testing.assert_allclose(line.project(np.array([[5.0, 3.0], [12.0, 5.0]])), [5.0, 15.0])
     np.testing.assert_allclose(line.interpolate(np.array([15.0, 25.0])), [[10.0, 5.0], [10.0, 15.0]])
     np.testing.assert_allclose(line.heading(np.array([5.0, 15.0])), [0.0, np.pi / 2])
+
+
+def test_each_part_of_a_route_has_its_own_lanes_speed_limit(roadmap):
+    internal = next(lid for lid in roadmap.lanes["W2C_0"].successors if roadmap.lanes[lid].internal)
+    after = roadmap.lanes[internal].successors[0]
+    line = route_centerline(roadmap, ("W2C_0", internal, after))
+    turn = roadmap.lanes[internal]
+    s_turn = line.project(turn.shape[len(turn.shape) // 2])
+    s_after = line.project(roadmap.lanes[after].shape[1])
+    assert line.speed_limit(s_turn - 0.1) == pytest.approx(turn.speed_limit_mps)
+    assert line.speed_limit(s_after - 0.1) == pytest.approx(roadmap.lanes[after].speed_limit_mps)
+    assert turn.speed_limit_mps < roadmap.lanes[after].speed_limit_mps
