@@ -9,7 +9,7 @@ import importlib
 import sys
 from pathlib import Path
 
-COMMAND_MODULES = ("eval.cli_episode", "eval.cli_scenarios")
+COMMAND_MODULES = ("eval.cli_episode", "eval.cli_scenarios", "eval.cli_convert")
 
 
 def build_parser() -> argparse.ArgumentParser:

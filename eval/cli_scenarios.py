@@ -1,8 +1,9 @@
-"""`conplan scenarios ...`: list, build (and, with the scenario library, check and author)."""
+"""`conplan scenarios ...`: list, build, check and author scenarios."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 
 def _cmd_scenarios_list(args: argparse.Namespace) -> int:
@@ -29,6 +30,24 @@ def _cmd_scenarios_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_scenarios_check(args: argparse.Namespace) -> int:
+    from sumo_scenarios.check import check_recording
+
+    report = check_recording(args.path)
+    print(report.format())
+    return 0 if report.ok else 1
+
+
+def _cmd_scenarios_author(args: argparse.Namespace) -> int:
+    from sumo_scenarios.author import author_recording
+
+    result = author_recording(args.net, args.out, duration_s=args.duration, route_files=args.routes or (),
+                              random_demand=args.random_trips, seed=args.seed, split=args.split)
+    print(result.report.format())
+    print(f"written to {result.recording.root}; run one with: conplan run --scenario {result.recording.root}")
+    return 0
+
+
 def register(sub) -> None:
     scenarios = sub.add_parser("scenarios", help="list, build, check or author scenarios")
     ssub = scenarios.add_subparsers(dest="scenarios_command", required=True)
@@ -38,3 +57,16 @@ def register(sub) -> None:
     build.add_argument("--families", default=None, help="comma-separated (default: all)")
     build.add_argument("--force", action="store_true", help="rebuild families that are already built")
     build.set_defaults(func=_cmd_scenarios_build)
+    check = ssub.add_parser("check", help="validate a recording; exits non-zero on errors")
+    check.add_argument("path", type=Path)
+    check.set_defaults(func=_cmd_scenarios_check)
+    author = ssub.add_parser("author", help="simulate demand on your own SUMO net and make a recording")
+    author.add_argument("--net", type=Path, required=True)
+    demand = author.add_mutually_exclusive_group(required=True)
+    demand.add_argument("--routes", type=Path, nargs="+", help="SUMO route files")
+    demand.add_argument("--random-trips", action="store_true", help="random trips (SUMO's randomTrips.py)")
+    author.add_argument("--duration", type=float, required=True, help="seconds to simulate")
+    author.add_argument("--seed", type=int, default=0)
+    author.add_argument("--split", choices=("train", "val", "test"), default=None)
+    author.add_argument("--out", type=Path, required=True, help="the recording directory to write")
+    author.set_defaults(func=_cmd_scenarios_author)

@@ -96,10 +96,6 @@ def _load(net_path: Path) -> RoadMap:
         net = sumolib.net.readNet(str(net_path), withInternal=True, withPedestrianConnections=True)
     except Exception as exc:
         raise DataError(net_path, None, "a SUMO netfile (.net.xml)", f"{type(exc).__name__}: {exc}") from exc
-    offset = net.getLocationOffset()
-    if any(abs(v) > 1e-9 for v in offset):
-        # DESIGN: nets are built with --offset.disable-normalization so that net = dataset frame.
-        raise DataError(net_path, "location netOffset", "0,0 (build the net with --offset.disable-normalization)", f"{offset}")
     lanes: dict[str, Lane] = {}
     for edge in net.getEdges(withInternal=True):
         function = edge.getFunction()
