@@ -133,7 +133,10 @@ def test_registry_rejects_unknown_names_and_options():
 
 
 def test_registry_says_when_the_learned_module_is_missing(monkeypatch):
+    import planner
+
     monkeypatch.setitem(sys.modules, "planner.learned", None)
+    monkeypatch.delattr(planner, "learned", raising=False)  # an earlier test may have imported it
     with pytest.raises(ValueError, match="planner.learned is missing"):
         make_planner("learned", checkpoint="model.pt")
 
