@@ -135,3 +135,18 @@ def test_bound_controls_squashes_smoothly_into_limits():
 def test_limits_check_themselves():
     with pytest.raises(ValueError, match="wheelbase_m"):
         BicycleLimits(wheelbase_m=0.0)
+
+
+def test_rollout_equals_repeated_steps():
+    from planner.kinematics import step
+
+    gen = torch.Generator().manual_seed(0)
+    state0 = torch.tensor([[0.0, 0.0, 0.3, 5.0], [1.0, -2.0, -1.0, 0.5]], dtype=torch.float64)
+    accel = torch.randn(2, 30, generator=gen, dtype=torch.float64) * 4.0
+    yaw = torch.randn(2, 30, generator=gen, dtype=torch.float64)
+    got = rollout(state0, accel, yaw, 0.1, smoothing_tau_s=0.0)
+    state, expected = state0, []
+    for k in range(30):
+        state = step(state, accel[:, k], yaw[:, k], 0.1)
+        expected.append(state)
+    torch.testing.assert_close(got, torch.stack(expected, dim=-2), atol=1e-9, rtol=0)

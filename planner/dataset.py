@@ -1,0 +1,251 @@
+"""Training samples cut from recordings, vectorised once and cached on disk, and batched per batch.
+
+A sample is the scene of one scenario's ego at one time step (every ``sample_every_s`` from the
+scenario's start while the log holds the ego's full future horizon), built with the same
+``build_scene`` and ``vectorize`` as closed loop, plus what the losses and labels need: the ego's
+logged future (ego frame), its size, the other agents' logged future boxes (map frame) and which
+road map it is on.
+
+The cache is one ``.npz`` of flat arrays (no pickles: loaded with ``allow_pickle=False``) named by a
+hash of the recordings' files, the scenarios and the configuration.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from planner.checkpoint import file_hash
+from planner.model import ModelInput
+from planner.scene import DT_S, build_scene, history_from_tracks
+from planner.vectorize import SceneVectors, VectorizeConfig, states_to_ego_frame, vectorize
+from sumo_scenarios.errors import DataError
+from sumo_scenarios.recording import Recording, Scenario
+from sumo_scenarios.tracks import tracks_from_log
+
+SAMPLE_EVERY_S = 0.5
+AGENT_FUTURE_RADIUS_M = 80.0
+"""Agents whose logged future comes this close to the ego are kept for the collision labels: beyond
+the reach of any candidate (30 m/s over 3 s minus the agent's own approach is well inside)."""
+CACHE_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """How samples are cut; with the VectorizeConfig part of the cache key."""
+
+    sample_every_s: float = SAMPLE_EVERY_S
+    agent_future_radius_m: float = AGENT_FUTURE_RADIUS_M
+    vectorize: VectorizeConfig = field(default_factory=VectorizeConfig)
+
+    def __post_init__(self):
+        if not self.sample_every_s > 0:
+            raise ValueError(f"sample_every_s must be positive, got {self.sample_every_s}")
+
+    @property
+    def horizon_steps(self) -> int:
+        return int(round(self.vectorize.horizon_s / DT_S))
+
+    @staticmethod
+    def from_dict(d: dict) -> DataConfig:
+        d = dict(d)
+        d["vectorize"] = VectorizeConfig(**d.get("vectorize", {}))
+        return DataConfig(**d)
+
+
+@dataclass(frozen=True, eq=False)
+class Batch:
+    """A training batch: the model input and, per scene, what losses and labels need."""
+
+    inputs: ModelInput
+    gt: torch.Tensor  # (B, T, 4) ego frame
+    ego_pose: np.ndarray  # (B, 3) map frame
+    ego_size: np.ndarray  # (B, 2)
+    agent_boxes: list[np.ndarray]  # B x (A, T, 5) map frame, NaN where absent
+    net_paths: list[str]  # B road maps (for the drivable area)
+
+
+def collate_inputs(scenes: Sequence[SceneVectors]) -> ModelInput:
+    """Pad vectorised scenes into one batch: vectors stay flat, polylines and targets are padded to
+    the largest scene of this batch."""
+    counts = [sv.num_polylines for sv in scenes]
+    p_max = max(counts)
+    k_max = max(len(sv.targets) for sv in scenes)
+    b = len(scenes)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    polyline = np.concatenate([sv.polyline + s for sv, s in zip(scenes, starts, strict=True)])
+    slot = np.concatenate([i * p_max + np.arange(n) for i, n in enumerate(counts)])
+    pmask = np.arange(p_max)[None, :] < np.asarray(counts)[:, None]
+    targets = np.zeros((b, k_max, 2), dtype=np.float32)
+    tmask = np.zeros((b, k_max), dtype=bool)
+    for i, sv in enumerate(scenes):
+        targets[i, : len(sv.targets)] = sv.targets
+        tmask[i, : len(sv.targets)] = True
+    return ModelInput(
+        vectors=torch.from_numpy(np.concatenate([sv.vectors for sv in scenes])),
+        polyline=torch.from_numpy(polyline.astype(np.int64)),
+        polyline_slot=torch.from_numpy(slot.astype(np.int64)),
+        polyline_mask=torch.from_numpy(pmask),
+        targets=torch.from_numpy(targets),
+        target_mask=torch.from_numpy(tmask),
+        ego_speed=torch.tensor([sv.ego_speed_mps for sv in scenes], dtype=torch.float32),
+    )
+
+
+# ------------------------------------------------------------------------------- sample cutting
+
+def data_hash(pairs: Sequence[tuple[Recording, Scenario]], config: DataConfig) -> str:
+    """A hash of the recordings' files, the scenarios and the configuration (the cache key)."""
+    h = hashlib.sha256()
+    h.update(json.dumps({"format": CACHE_FORMAT, "config": asdict(config)}, sort_keys=True).encode())
+    digests: dict[str, str] = {}
+    for rec, sc in pairs:
+        key = str(rec.root)
+        if key not in digests:
+            files = [rec.root / "log.parquet", rec.net_path]
+            digests[key] = "".join(file_hash(p) for p in files)
+        h.update(digests[key].encode())
+        h.update(json.dumps(asdict(sc), sort_keys=True).encode())
+    return h.hexdigest()[:16]
+
+
+def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[dict]:
+    if abs(rec.meta.frame_rate_hz * DT_S - 1.0) > 1e-6:
+        raise DataError(rec.root / "recording.json", "meta.frame_rate_hz", f"{1 / DT_S:g} Hz (resampled logs)",
+                        f"{rec.meta.frame_rate_hz}")
+    vcfg = config.vectorize
+    horizon = config.horizon_steps
+    hist = vcfg.history_steps
+    t0 = sc.start_s - DT_S * (hist - 1)
+    tracks = tracks_from_log(rec.log, t0, sc.end_s, DT_S, str(rec.root / "log.parquet"))
+    if sc.ego_id not in tracks.ids:
+        raise DataError(rec.root / "log.parquet", "agent_id", f"the ego {sc.ego_id!r} of scenario {sc.id}", "absent")
+    e = tracks.index(sc.ego_id)
+    others = np.array([i for i in range(len(tracks.ids)) if i != e], dtype=int)
+    roadmap = rec.roadmap
+    every = max(1, int(round(config.sample_every_s / DT_S)))
+    out = []
+    for step in range(hist - 1, tracks.steps - horizon, every):
+        future = slice(step + 1, step + 1 + horizon)
+        if not tracks.valid[e, step] or not tracks.valid[e, future].all():
+            continue
+        time_s = tracks.t0_s + step * DT_S
+        scene = build_scene(history_from_tracks(tracks, step, hist), time_s=time_s, scenario=sc, roadmap=roadmap)
+        sv = vectorize(scene, vcfg)
+        fut_states = tracks.states[others, future]
+        fut_valid = tracks.valid[others, future]
+        near = np.linalg.norm(fut_states[..., :2] - tracks.states[e, step, :2], axis=-1) <= config.agent_future_radius_m
+        keep = (near & fut_valid).any(axis=1)
+        boxes = np.concatenate([fut_states[keep, :, :3],
+                                np.broadcast_to(tracks.sizes[others[keep], None, :], (int(keep.sum()), horizon, 2))],
+                               axis=-1)
+        boxes[~fut_valid[keep]] = np.nan
+        out.append({
+            "sv": sv,
+            "gt": states_to_ego_frame(tracks.states[e, future], sv.ego_pose),
+            "ego_size": tracks.sizes[e],
+            "agents": boxes,
+            "time_s": time_s,
+        })
+    return out
+
+
+class PlannerDataset:
+    """Vectorised samples held as flat arrays; ``batch(indices)`` pads one batch."""
+
+    def __init__(self, arrays: dict[str, np.ndarray]):
+        self.a = arrays
+        self.net_paths = [str(p) for p in arrays["net_paths"].tolist()]
+
+    def __len__(self) -> int:
+        return len(self.a["ego_speed"])
+
+    @property
+    def hash(self) -> str:
+        return str(self.a["hash"])
+
+    def scene_vectors(self, i: int) -> SceneVectors:
+        a = self.a
+        v0, v1 = a["vector_offsets"][i], a["vector_offsets"][i + 1]
+        k0, k1 = a["target_offsets"][i], a["target_offsets"][i + 1]
+        n_poly = int(a["polyline_counts"][i])
+        return SceneVectors(
+            vectors=a["vectors"][v0:v1], polyline=a["polyline"][v0:v1].astype(np.int64),
+            polyline_ids=tuple(str(j) for j in range(n_poly)), polyline_types=np.zeros(n_poly, np.int64),
+            targets=a["targets"][k0:k1], ego_pose=a["ego_pose"][i], ego_speed_mps=float(a["ego_speed"][i]),
+        )
+
+    def agent_boxes(self, i: int) -> np.ndarray:
+        return self.a["agents"][self.a["agent_offsets"][i]: self.a["agent_offsets"][i + 1]].astype(float)
+
+    def batch(self, indices: Sequence[int]) -> Batch:
+        idx = [int(i) for i in indices]
+        return Batch(
+            inputs=collate_inputs([self.scene_vectors(i) for i in idx]),
+            gt=torch.from_numpy(self.a["gt"][idx]),
+            ego_pose=self.a["ego_pose"][idx],
+            ego_size=self.a["ego_size"][idx].astype(float),
+            agent_boxes=[self.agent_boxes(i) for i in idx],
+            net_paths=[self.net_paths[int(self.a["net_index"][i])] for i in idx],
+        )
+
+
+def _pack(samples: list[dict], net_index: list[int], net_paths: list[str], digest: str) -> dict[str, np.ndarray]:
+    def offsets(sizes):
+        return np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+
+    svs = [s["sv"] for s in samples]
+    horizon_shape = samples[0]["gt"].shape if samples else (0, 4)
+    return {
+        "hash": np.asarray(digest),
+        "net_paths": np.asarray(net_paths, dtype=str),
+        "net_index": np.asarray(net_index, dtype=np.int64),
+        "vectors": np.concatenate([sv.vectors for sv in svs]) if svs else np.zeros((0, 0), np.float32),
+        "polyline": np.concatenate([sv.polyline for sv in svs]).astype(np.int32) if svs else np.zeros(0, np.int32),
+        "vector_offsets": offsets([len(sv.vectors) for sv in svs]),
+        "polyline_counts": np.asarray([sv.num_polylines for sv in svs], dtype=np.int64),
+        "targets": np.concatenate([sv.targets for sv in svs]) if svs else np.zeros((0, 2), np.float32),
+        "target_offsets": offsets([len(sv.targets) for sv in svs]),
+        "ego_pose": np.asarray([sv.ego_pose for sv in svs], dtype=np.float64).reshape(-1, 3),
+        "ego_speed": np.asarray([sv.ego_speed_mps for sv in svs], dtype=np.float32),
+        "gt": np.asarray([s["gt"] for s in samples], dtype=np.float32).reshape(-1, *horizon_shape),
+        "ego_size": np.asarray([s["ego_size"] for s in samples], dtype=np.float32).reshape(-1, 2),
+        "agents": (np.concatenate([s["agents"] for s in samples]).astype(np.float32) if samples
+                   else np.zeros((0, horizon_shape[0], 5), np.float32)),
+        "agent_offsets": offsets([len(s["agents"]) for s in samples]),
+        "time_s": np.asarray([s["time_s"] for s in samples], dtype=np.float64),
+    }
+
+
+def build_dataset(pairs: Sequence[tuple[Recording, Scenario]], config: DataConfig = DataConfig(),
+                  cache_dir: str | Path | None = None) -> PlannerDataset:
+    """The samples of every (recording, scenario) pair, from the cache when it holds them."""
+    digest = data_hash(pairs, config)
+    path = Path(cache_dir) / f"samples-{digest}.npz" if cache_dir is not None else None
+    if path is not None and path.is_file():
+        with np.load(path, allow_pickle=False) as f:
+            return PlannerDataset({k: f[k] for k in f.files})
+    samples, net_index, net_paths = [], [], []
+    for rec, sc in pairs:
+        net = str(rec.net_path)
+        if net not in net_paths:
+            net_paths.append(net)
+        got = _scenario_samples(rec, sc, config)
+        samples += got
+        net_index += [net_paths.index(net)] * len(got)
+    if not samples:
+        raise DataError(None, "scenarios", "at least one sample with a full logged future horizon",
+                        f"none in {len(pairs)} scenario(s)")
+    arrays = _pack(samples, net_index, net_paths, digest)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".partial.npz")
+        np.savez(tmp, **arrays)
+        tmp.replace(path)
+    return PlannerDataset(arrays)

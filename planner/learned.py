@@ -1,0 +1,71 @@
+"""The ``learned`` planner: a trained checkpoint of one variant planning on the scene it is given."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from planner.checkpoint import file_hash, load_checkpoint
+from planner.dataset import DataConfig, collate_inputs
+from planner.model import ConstraintPlanner, ModelConfig
+from planner.plan import Plan
+from planner.scene import Scene
+from planner.variants import uses_constraint
+from planner.vectorize import (
+    map_features,
+    route_flags,
+    route_targets,
+    states_to_map_frame,
+    vectorize,
+)
+from sumo_scenarios.recording import Recording, Scenario
+
+
+class LearnedPlanner:
+    """Plans with a checkpoint: M candidates to the top targets, scored by reward and constraint.
+
+    The Plan holds the candidates in the map frame, r, c (1 for the baseline variant), P = c e^r /
+    sum(c e^r), the most probable candidate, and the ego's attention over the scene's polylines with
+    their ids (agent ids, then ``centre:``/``boundary:``/``crossing:`` map segment ids).
+    """
+
+    name = "learned"
+
+    def __init__(self, checkpoint: str | Path, device: str = "cpu"):
+        ck = load_checkpoint(checkpoint)
+        self.checkpoint = Path(checkpoint)
+        self.checkpoint_hash = file_hash(checkpoint)
+        self.variant = str(ck["variant"])
+        self.data_config = DataConfig.from_dict(ck["data_config"])
+        self.device = torch.device(device)
+        self.model = ConstraintPlanner(ModelConfig.from_dict(ck["model_config"]), use_constraint=uses_constraint(self.variant))
+        self.model.load_state_dict(ck["model_state"])
+        self.model.to(self.device).eval()
+
+    def reset(self, scenario: Scenario, recording: Recording) -> None:
+        """Prepare the static features of the episode's map and route, so that the first step is not slow."""
+        v = self.data_config.vectorize
+        roadmap = recording.roadmap
+        map_features(roadmap, v.vector_spacing_m, v.max_segment_vectors)
+        route_flags(roadmap, v.vector_spacing_m, v.max_segment_vectors, tuple(scenario.route_lanes))
+        route_targets(roadmap, tuple(scenario.route_lanes), v.target_spacing_m, v.branch_length_m)
+
+    def plan(self, scene: Scene) -> Plan:
+        t0 = time.perf_counter()
+        sv = vectorize(scene, self.data_config.vectorize)
+        inp = collate_inputs([sv])
+        if self.device.type != "cpu":
+            inp = type(inp)(**{k: getattr(inp, k).to(self.device) for k in inp.__dataclass_fields__})
+        with torch.inference_mode():
+            out = self.model(inp)
+            n = int(out.selected_mask[0].sum())
+            traj = out.trajectories[0, :n].double().cpu().numpy()
+            rewards = out.rewards[0, :n].double().cpu().numpy()
+            constraints = out.constraints[0, :n].double().cpu().numpy()
+            attention = out.attention[0, : sv.num_polylines].double().cpu().numpy()
+        return Plan.from_scores(states_to_map_frame(traj, sv.ego_pose), rewards, constraints,
+                                attention=np.asarray(attention), attention_ids=sv.polyline_ids,
+                                planning_time_s=time.perf_counter() - t0)

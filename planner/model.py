@@ -1,0 +1,310 @@
+"""The constraint-aware planner of the paper: VectorNet encoder, TNT targets, motion through a
+kinematic bicycle, and two scoring streams (reward r, constraint c), in one readable file.
+
+Pipeline (one scene, batched):
+
+1. Polyline subgraph (VectorNet): three (Linear, LayerNorm, ReLU) layers over the flat vector list;
+   after each, the max over the polyline is concatenated to every node. The max of the last layer is
+   the polyline feature, L2-normalised as in VectorNet.
+2. Global interaction graph: one self-attention layer over the polylines (feature + identifier, the
+   minimum start coordinates of the polyline). The ego's row (polyline 0) is the scene embedding;
+   its attention weights are returned so that the planner can say what it attended to.
+3. Target selection (TNT): a logit and an offset (dx, dy) per candidate point; the top M targets by
+   probability after distance-based suppression (NMS in target space).
+4. Motion estimation: an MLP from [scene embedding, target] to T accelerations and yaw rates,
+   squashed into the vehicle's limits and rolled out by the differentiable kinematic bicycle with its
+   smoothing filter, from the ego's current state (ego frame).
+5. Reward and constraint MLPs over [scene embedding, trajectory]; c = sigmoid(.), and the selection
+   probability P = c e^r / sum(c e^r) (the paper's Eq. 2).
+
+Auxiliary (VectorNet, optional): node completion masks a fraction of polyline features and regresses
+them from the global graph's output.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from planner.kinematics import SMOOTHING_TAU_S, BicycleLimits, bound_controls, rollout
+from planner.scene import DT_S, HORIZON_S
+from planner.vectorize import LENGTH, NUM_FEATURES, SPEED, SPEED_LIMIT, WIDTH, X0, X1, Y0, Y1
+
+COORD_SCALE_M = 10.0
+"""Network inputs carry positions in units of 10 m, so that a 60 m scene spans about +-6."""
+SPEED_SCALE_MPS = 10.0
+SIZE_SCALE_M = 5.0
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Sizes of the network (paper and TNT defaults) and the vehicle it plans for."""
+
+    num_features: int = NUM_FEATURES
+    hidden: int = 64  # VectorNet width; the paper's MLPs have two hidden layers of 64
+    subgraph_layers: int = 3
+    horizon_steps: int = int(round(HORIZON_S / DT_S))
+    dt_s: float = DT_S
+    num_targets: int = 50  # TNT's M
+    nms_threshold_m: float = 1.0
+    node_completion: bool = False
+    node_mask_fraction: float = 0.15  # VectorNet does not say; BERT's masking rate
+    smoothing_tau_s: float = SMOOTHING_TAU_S
+    limits: BicycleLimits = field(default_factory=BicycleLimits)
+
+    def __post_init__(self):
+        if self.hidden < 1 or self.subgraph_layers < 1 or self.horizon_steps < 1 or self.num_targets < 1:
+            raise ValueError(f"bad ModelConfig: {self}")
+        if not 0.0 <= self.node_mask_fraction < 1.0:
+            raise ValueError(f"node_mask_fraction must be in [0, 1), got {self.node_mask_fraction}")
+
+    @staticmethod
+    def from_dict(d: dict) -> ModelConfig:
+        d = dict(d)
+        d["limits"] = BicycleLimits(**d.get("limits", {}))
+        return ModelConfig(**d)
+
+
+@dataclass(frozen=True, eq=False)
+class ModelInput:
+    """A batch of vectorised scenes, padded per batch.
+
+    The vectors of all scenes form one flat list; ``polyline`` numbers the polylines of the whole
+    batch (0..P_total-1) and ``polyline_slot`` places each into the padded (B, P_max) layout, slot
+    ``b * P_max`` holding scene b's ego.
+    """
+
+    vectors: torch.Tensor  # (V, F)
+    polyline: torch.Tensor  # (V,) long
+    polyline_slot: torch.Tensor  # (P_total,) long
+    polyline_mask: torch.Tensor  # (B, P_max) bool
+    targets: torch.Tensor  # (B, K_max, 2) ego frame, m
+    target_mask: torch.Tensor  # (B, K_max) bool
+    ego_speed: torch.Tensor  # (B,) m/s
+
+    @property
+    def batch_size(self) -> int:
+        return self.polyline_mask.shape[0]
+
+
+@dataclass(frozen=True, eq=False)
+class ModelOutput:
+    """Everything the losses, the metrics and the planner read from one forward pass."""
+
+    target_logits: torch.Tensor  # (B, K) masked with -inf
+    target_offsets: torch.Tensor  # (B, K, 2) m
+    selected: torch.Tensor  # (B, M) long, candidate index of each chosen target
+    selected_mask: torch.Tensor  # (B, M) bool, False where a scene has fewer than M candidates
+    trajectories: torch.Tensor  # (B, M, T, 4) ego frame
+    rewards: torch.Tensor  # (B, M)
+    constraint_logits: torch.Tensor  # (B, M)
+    constraints: torch.Tensor  # (B, M) in [0, 1]; 1 where the variant has no constraint head
+    probabilities: torch.Tensor  # (B, M), 0 at masked slots
+    attention: torch.Tensor  # (B, P_max) the ego's attention over the scene's polylines
+    teacher_trajectory: torch.Tensor | None  # (B, T, 4) the motion for the ground-truth target
+    completion: tuple[torch.Tensor, torch.Tensor] | None  # (predicted, target) masked features
+
+
+def mlp(in_dim: int, hidden: list[int], out_dim: int) -> nn.Sequential:
+    """Linear -> LayerNorm -> ReLU per hidden layer, then a linear output."""
+    layers: list[nn.Module] = []
+    for h in hidden:
+        layers += [nn.Linear(in_dim, h), nn.LayerNorm(h), nn.ReLU()]
+        in_dim = h
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+def scatter_max(values: torch.Tensor, index: torch.Tensor, groups: int) -> torch.Tensor:
+    """(groups, D) max of ``values`` (N, D) over the rows of each group."""
+    out = values.new_zeros(groups, values.shape[1])
+    return out.scatter_reduce(0, index[:, None].expand_as(values), values, reduce="amax", include_self=False)
+
+
+class PolylineSubgraph(nn.Module):
+    """VectorNet's polyline subgraph over a flat vector list, pooled per polyline."""
+
+    def __init__(self, in_dim: int, hidden: int, layers: int):
+        super().__init__()
+        dims = [in_dim] + [2 * hidden] * (layers - 1)
+        self.encoders = nn.ModuleList(nn.Sequential(nn.Linear(d, hidden), nn.LayerNorm(hidden), nn.ReLU()) for d in dims)
+
+    def forward(self, x: torch.Tensor, polyline: torch.Tensor, num_polylines: int) -> torch.Tensor:
+        h = self.encoders[0](x)
+        pooled = scatter_max(h, polyline, num_polylines)
+        for enc in self.encoders[1:]:
+            linear, norm, relu = enc
+            # Linear([h, pooled[polyline]]) as W_h h + (W_p pooled)[polyline]: the pooled half is the
+            # same for every node of a polyline, so it is multiplied once per polyline, not per vector.
+            w_h, w_p = linear.weight.split(h.shape[1], dim=1)
+            z = F.linear(h, w_h, linear.bias) + F.linear(pooled, w_p).index_select(0, polyline)
+            h = relu(norm(z))
+            pooled = scatter_max(h, polyline, num_polylines)
+        # The max over [h, pooled] would repeat the pooled half: the last pool is the feature.
+        return pooled
+
+
+class GlobalGraph(nn.Module):
+    """One self-attention layer over the polylines of each scene, returning its weights."""
+
+    def __init__(self, in_dim: int, hidden: int):
+        super().__init__()
+        self.q = nn.Linear(in_dim, hidden)
+        self.k = nn.Linear(in_dim, hidden)
+        self.v = nn.Linear(in_dim, hidden)
+        self.scale = 1.0 / math.sqrt(hidden)
+
+    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        scores = (self.q(x) @ self.k(x).transpose(1, 2)) * self.scale
+        scores = scores.masked_fill(~mask[:, None, :], float("-inf"))
+        attn = torch.softmax(scores, dim=-1)
+        return attn @ self.v(x), attn
+
+
+def nms_select(points: np.ndarray, scores: np.ndarray, m: int, threshold_m: float) -> np.ndarray:
+    """Indices of up to ``m`` points by descending score, skipping any within ``threshold_m`` of one
+    already chosen; when fewer than ``m`` survive, the best suppressed ones fill up."""
+    order = np.argsort(-scores, kind="stable")
+    k = len(order)
+    if k <= m:
+        return order
+    d2 = ((points[:, None, :] - points[None, :, :]) ** 2).sum(-1) < threshold_m * threshold_m
+    suppressed = np.zeros(k, dtype=bool)
+    chosen: list[int] = []
+    for i in order:
+        if suppressed[i]:
+            continue
+        chosen.append(int(i))
+        if len(chosen) == m:
+            return np.asarray(chosen)
+        suppressed |= d2[i]
+    taken = set(chosen)
+    rest = [int(i) for i in order if int(i) not in taken]
+    return np.asarray(chosen + rest[: m - len(chosen)])
+
+
+def selection_probabilities(rewards: torch.Tensor, constraints: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """P = c e^r / sum(c e^r) over the unmasked candidates (..., N); the reward softmax where every c is 0.
+
+    The torch twin of planner.plan.selection_probabilities.
+    """
+    r = rewards.masked_fill(~mask, float("-inf"))
+    w = torch.exp(r - r.max(dim=-1, keepdim=True).values)
+    cw = constraints.clamp(0.0, 1.0) * w
+    total = cw.sum(dim=-1, keepdim=True)
+    return torch.where(total > 0, cw / total.clamp(min=1e-30), w / w.sum(dim=-1, keepdim=True))
+
+
+class ConstraintPlanner(nn.Module):
+    """VectorNet + TNT + bicycle + reward and constraint heads (see the module docstring)."""
+
+    def __init__(self, config: ModelConfig, use_constraint: bool = True):
+        super().__init__()
+        self.config = config
+        self.use_constraint = use_constraint
+        h, t = config.hidden, config.horizon_steps
+        scale = torch.ones(config.num_features)
+        scale[[X0, Y0, X1, Y1]] = 1.0 / COORD_SCALE_M
+        scale[[SPEED, SPEED_LIMIT]] = 1.0 / SPEED_SCALE_MPS
+        scale[[LENGTH, WIDTH]] = 1.0 / SIZE_SCALE_M
+        self.register_buffer("input_scale", scale, persistent=False)
+        self.subgraph = PolylineSubgraph(config.num_features, h, config.subgraph_layers)
+        self.global_graph = GlobalGraph(h + 2, h)
+        self.completion_head = mlp(h, [h], h) if config.node_completion else None
+        self.target_head = mlp(h + 2, [h], 1)  # TNT: 2-layer MLPs for the logit and the offset
+        self.offset_head = mlp(h + 2, [h], 2)
+        self.motion_head = mlp(h + 2, [h, h], 2 * t)
+        traj_dim = 4 * t
+        self.reward_head = mlp(h + traj_dim, [h, h], 1)
+        self.constraint_head = mlp(h + traj_dim, [h, h], 1)
+
+    # ------------------------------------------------------------------------------- stages
+    def encode(self, inp: ModelInput, node_mask: torch.Tensor | None = None):
+        """Scene embedding (B, H), the ego's attention (B, P_max) and, with ``node_mask`` (P_total,),
+        the completion pair (predicted, target) of the masked polylines."""
+        b, p_max = inp.polyline_mask.shape
+        p_total = inp.polyline_slot.shape[0]
+        x = inp.vectors * self.input_scale
+        feats = F.normalize(self.subgraph(x, inp.polyline, p_total), dim=-1)
+        ident = -scatter_max(-x[:, X0:Y0 + 1], inp.polyline, p_total)  # min start coordinates
+        nodes = feats if node_mask is None else feats.masked_fill(node_mask[:, None], 0.0)
+        padded = nodes.new_zeros(b * p_max, nodes.shape[1] + 2)
+        padded = padded.index_copy(0, inp.polyline_slot, torch.cat([nodes, ident], dim=-1)).view(b, p_max, -1)
+        out, attn = self.global_graph(padded, inp.polyline_mask)
+        completion = None
+        if node_mask is not None and self.completion_head is not None:
+            pred = self.completion_head(out.reshape(b * p_max, -1).index_select(0, inp.polyline_slot[node_mask]))
+            completion = (pred, feats[node_mask].detach())
+        return out[:, 0], attn[:, 0], completion
+
+    def motion(self, emb: torch.Tensor, targets: torch.Tensor, ego_speed: torch.Tensor) -> torch.Tensor:
+        """Trajectories (B, M, T, 4) in the ego frame towards targets (B, M, 2)."""
+        t = self.config.horizon_steps
+        m = targets.shape[1]
+        raw = self.motion_head(torch.cat([emb[:, None].expand(-1, m, -1), targets / COORD_SCALE_M], dim=-1))
+        accel, yaw_rate = bound_controls(raw[..., :t], raw[..., t:], limits=self.config.limits)
+        state0 = torch.zeros(emb.shape[0], 1, 4, dtype=emb.dtype, device=emb.device)
+        state0[:, 0, 3] = ego_speed
+        return rollout(state0, accel, yaw_rate, self.config.dt_s, limits=self.config.limits,
+                       smoothing_tau_s=self.config.smoothing_tau_s)
+
+    def score(self, emb: torch.Tensor, trajectories: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Rewards and constraint logits (B, M) of trajectories (B, M, T, 4)."""
+        b, m = trajectories.shape[:2]
+        tr = trajectories / trajectories.new_tensor([COORD_SCALE_M, COORD_SCALE_M, 1.0, SPEED_SCALE_MPS])
+        x = torch.cat([emb[:, None].expand(-1, m, -1), tr.reshape(b, m, -1)], dim=-1)
+        return self.reward_head(x).squeeze(-1), self.constraint_head(x).squeeze(-1)
+
+    def select_targets(self, inp: ModelInput, logits: torch.Tensor, offsets: torch.Tensor):
+        """Top-M targets per scene after NMS: (indices (B, M), mask (B, M), points (B, M, 2))."""
+        m = self.config.num_targets
+        refined = (inp.targets + offsets).detach()
+        scores = logits.detach().cpu().numpy()
+        pts = refined.cpu().numpy()
+        counts = inp.target_mask.sum(dim=1).tolist()
+        idx = np.zeros((len(counts), m), dtype=np.int64)
+        mask = np.zeros((len(counts), m), dtype=bool)
+        for i, k in enumerate(counts):
+            sel = nms_select(pts[i, :k], scores[i, :k], m, self.config.nms_threshold_m)
+            idx[i, : len(sel)] = sel
+            mask[i, : len(sel)] = True
+        idx_t = torch.from_numpy(idx).to(refined.device)
+        points = torch.gather(refined, 1, idx_t[..., None].expand(-1, -1, 2))
+        return idx_t, torch.from_numpy(mask).to(refined.device), points
+
+    def node_mask(self, inp: ModelInput, generator: torch.Generator) -> torch.Tensor | None:
+        """(P_total,) a random ``node_mask_fraction`` of the polylines to complete, never an ego."""
+        if self.completion_head is None:
+            return None
+        p_max = inp.polyline_mask.shape[1]
+        draw = torch.rand(inp.polyline_slot.shape[0], generator=generator).to(inp.polyline_slot.device)
+        return (draw < self.config.node_mask_fraction) & (inp.polyline_slot % p_max != 0)
+
+    # ------------------------------------------------------------------------------- forward
+    def forward(self, inp: ModelInput, gt_target: torch.Tensor | None = None,
+                node_mask: torch.Tensor | None = None) -> ModelOutput:
+        """Plan for a batch. ``gt_target`` (B, 2) adds the teacher-forced motion of training;
+        ``node_mask`` (P_total,) masks polylines for node completion."""
+        emb, attention, completion = self.encode(inp, node_mask)
+        k = inp.targets.shape[1]
+        tfeat = torch.cat([emb[:, None].expand(-1, k, -1), inp.targets / COORD_SCALE_M], dim=-1)
+        logits = self.target_head(tfeat).squeeze(-1).masked_fill(~inp.target_mask, float("-inf"))
+        offsets = self.offset_head(tfeat) * COORD_SCALE_M
+        selected, selected_mask, points = self.select_targets(inp, logits, offsets)
+        trajectories = self.motion(emb, points, inp.ego_speed)
+        rewards, c_logits = self.score(emb, trajectories.detach())
+        if self.use_constraint:
+            constraints = torch.sigmoid(c_logits)
+        else:
+            constraints = torch.ones_like(rewards)
+        probs = selection_probabilities(rewards, constraints, selected_mask).masked_fill(~selected_mask, 0.0)
+        teacher = None
+        if gt_target is not None:
+            teacher = self.motion(emb, gt_target[:, None], inp.ego_speed)[:, 0]
+        return ModelOutput(logits, offsets, selected, selected_mask, trajectories, rewards, c_logits, constraints,
+                           probs, attention, teacher, completion)

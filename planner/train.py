@@ -1,0 +1,301 @@
+"""Training of one planner variant: one flat loop (nanoGPT style), validation every epoch, the best
+checkpoint kept, resumable and deterministic under a seed.
+
+Per batch (the paper's Algorithm 1 inside TNT's training): forward the batch (teacher-forced motion
+for the ground-truth target, the top-M targets' trajectories for scoring), label the generated
+candidates against the log (planner.labels), and take one Adam step on the weighted loss.
+
+Validation score (lower is better, used to keep ``best.pt``): the ADE of the selected trajectory in
+metres plus ``VIOLATION_PENALTY_M`` times the share of scenes whose selected trajectory collides,
+leaves the map or is stuck, so that a variant is not rewarded for imitating closely into a collision.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from planner.checkpoint import load_checkpoint, planner_payload, save_checkpoint
+from planner.dataset import Batch, DataConfig, PlannerDataset, build_dataset
+from planner.labels import LabelKinds, Violations, constraint_labels
+from planner.losses import LossWeights, positive_target, total_loss
+from planner.model import ConstraintPlanner, ModelConfig, ModelOutput
+from planner.variants import DEFAULT_VARIANT, label_kinds, uses_constraint
+from planner.vectorize import states_to_map_frame
+from sumo_scenarios.errors import DataError
+from sumo_scenarios.recording import Recording, Scenario
+from sumo_scenarios.roadmap import load_roadmap
+
+VIOLATION_PENALTY_M = 5.0
+"""What a violating choice costs in the validation score: as much as being 5 m off on average."""
+TARGET_HIT_M = 2.0
+"""A target within 2 m of the ground-truth endpoint is a hit (Argoverse's miss threshold)."""
+VALIDATION_BATCH = 64
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run. Paper: 70 epochs, batch 128; TNT/VectorNet: Adam, lr 1e-3, step decay by 0.3
+    (VectorNet every 5 of 25 epochs; over the paper's 70 epochs every 20, so that the last 30 epochs
+    still learn at 1e-4 and 3e-5)."""
+
+    out_dir: str
+    variant: str = DEFAULT_VARIANT
+    seed: int = 0
+    epochs: int = 70
+    batch_size: int = 128
+    learning_rate: float = 1e-3
+    lr_decay: float = 0.3
+    lr_decay_every_epochs: int = 20
+    threads: int = 2
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossWeights = field(default_factory=LossWeights)
+    data: DataConfig = field(default_factory=DataConfig)
+    cache_dir: str | None = None  # vectorised samples; None: <out_dir>/samples
+    resume: str | None = None  # a checkpoint (last.pt) to continue from
+    progress: bool = True
+
+    def __post_init__(self):
+        label_kinds(self.variant)
+        if (self.epochs < 1 or self.batch_size < 1 or self.threads < 1 or not self.learning_rate > 0
+                or self.lr_decay_every_epochs < 1):
+            raise ValueError(f"bad TrainConfig: {self}")
+
+
+# ------------------------------------------------------------------------------------- labels
+
+def label_batch(out: ModelOutput, batch: Batch, kinds: LabelKinds) -> tuple[torch.Tensor, list[Violations]]:
+    """Constraint labels (B, M) of the selected candidates (-1 at padded slots) and each scene's
+    violations, computed on the map-frame candidates against the logged futures."""
+    traj = out.trajectories.detach().cpu().numpy()
+    gt = batch.gt.numpy()
+    counts = out.selected_mask.sum(dim=1).tolist()
+    labels = np.full(out.selected_mask.shape, -1, dtype=np.int64)
+    found = []
+    for b, n in enumerate(counts):
+        pose = batch.ego_pose[b]
+        area = load_roadmap(batch.net_paths[b]).drivable_area
+        v = constraint_labels(states_to_map_frame(traj[b, :n], pose), states_to_map_frame(gt[b], pose), pose[:2],
+                              batch.ego_size[b], batch.agent_boxes[b], area, kinds)
+        labels[b, :n] = v.labels
+        found.append(v)
+    return torch.from_numpy(labels), found
+
+
+def train_step(model: ConstraintPlanner, opt: torch.optim.Optimizer, batch: Batch, kinds: LabelKinds,
+               weights: LossWeights, mask_generator: torch.Generator) -> dict[str, float]:
+    """One step of Algorithm 1: forward, label the generated candidates, one optimiser step.
+    Returns the loss and each of its terms."""
+    model.train()
+    out = model(batch.inputs, gt_target=batch.gt[:, -1, :2], node_mask=model.node_mask(batch.inputs, mask_generator))
+    labels = label_batch(out, batch, kinds)[0] if model.use_constraint else None
+    loss, parts = total_loss(out, batch.inputs, batch.gt, labels, weights)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+    return {"loss": float(loss.detach()), **parts}
+
+
+# ------------------------------------------------------------------------------------ metrics
+
+def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """Area under the ROC curve of binary ``labels`` by ``scores`` (ties share ranks); NaN when one
+    class is missing."""
+    pos, neg = int(labels.sum()), int((1 - labels).sum())
+    if pos == 0 or neg == 0:
+        return float("nan")
+    order = np.argsort(scores, kind="stable")
+    ranks = np.empty(len(scores))
+    ranks[order] = np.arange(1, len(scores) + 1)
+    s_sorted = scores[order]
+    # Average the ranks of tied scores.
+    _, start, counts = np.unique(s_sorted, return_index=True, return_counts=True)
+    for st, c in zip(start, counts, strict=True):
+        if c > 1:
+            ranks[order[st: st + c]] = st + (c + 1) / 2.0
+    return float((ranks[labels == 1].sum() - pos * (pos + 1) / 2.0) / (pos * neg))
+
+
+def evaluate(model: ConstraintPlanner, ds: PlannerDataset, kinds: LabelKinds) -> dict[str, float]:
+    """Validation metrics: ADE/FDE of the selected trajectory, minADE/minFDE over the M candidates,
+    target hit rates, the selected trajectory's violation rate, constraint AUROC and accuracy on the
+    labelled candidates, and the validation score."""
+    model.eval()
+    sums: dict[str, float] = {}
+    c_all, y_all = [], []
+    n = 0
+    with torch.no_grad():
+        for lo in range(0, len(ds), VALIDATION_BATCH):
+            batch = ds.batch(range(lo, min(lo + VALIDATION_BATCH, len(ds))))
+            out = model(batch.inputs)
+            labels, viol = label_batch(out, batch, kinds)
+            gt = batch.gt[..., :2]
+            err = torch.linalg.norm(out.trajectories[..., :2] - gt[:, None], dim=-1)  # (B, M, T)
+            ade = err.mean(-1).masked_fill(~out.selected_mask, float("inf"))
+            fde = err[..., -1].masked_fill(~out.selected_mask, float("inf"))
+            chosen = out.probabilities.argmax(dim=1)
+            rows = torch.arange(len(chosen))
+            sel_targets = torch.gather(batch.inputs.targets + out.target_offsets, 1,
+                                       out.selected[..., None].expand(-1, -1, 2))
+            tdist = torch.linalg.norm(sel_targets - gt[:, -1][:, None], dim=-1).masked_fill(~out.selected_mask, math.inf)
+            violated = np.array([v.collision[c] or v.offroad[c] or v.stuck[c] for v, c in zip(viol, chosen.tolist(), strict=True)])
+            pos = positive_target(batch.inputs.targets, batch.inputs.target_mask, gt[:, -1])
+            part = {
+                "ade_m": ade[rows, chosen].sum(), "fde_m": fde[rows, chosen].sum(),
+                "min_ade_m": ade.min(dim=1).values.sum(), "min_fde_m": fde.min(dim=1).values.sum(),
+                "target_hit_top1": (tdist[:, 0] <= TARGET_HIT_M).float().sum(),
+                "target_hit_m": (tdist.min(dim=1).values <= TARGET_HIT_M).float().sum(),
+                "target_candidate_top1": (out.target_logits.argmax(dim=1) == pos).float().sum(),
+                "selected_violation_rate": float(violated.sum()),
+            }
+            for k, v in part.items():
+                sums[k] = sums.get(k, 0.0) + float(v)
+            n += len(chosen)
+            keep = labels >= 0
+            c_all.append(out.constraints[keep].numpy())
+            y_all.append(labels[keep].numpy())
+    metrics = {k: v / max(n, 1) for k, v in sums.items()}
+    c = np.concatenate(c_all) if c_all else np.zeros(0)
+    y = np.concatenate(y_all) if y_all else np.zeros(0)
+    metrics["constraint_auroc"] = auroc(c, y) if model.use_constraint else float("nan")
+    metrics["constraint_accuracy"] = float(((c >= 0.5) == (y == 1)).mean()) if model.use_constraint and len(y) else float("nan")
+    metrics["labelled_candidates"] = float(len(y))
+    metrics["score"] = metrics["ade_m"] + VIOLATION_PENALTY_M * metrics["selected_violation_rate"]
+    return metrics
+
+
+# ----------------------------------------------------------------------------------- training
+
+class _Logs:
+    """CSV (always) and TensorBoard (when the ``tensorboard`` package is installed) epoch logs."""
+
+    def __init__(self, out_dir: Path, resume: bool):
+        self.csv_path = out_dir / "metrics.csv"
+        self.fields: list[str] | None = None
+        if resume and self.csv_path.is_file():
+            with open(self.csv_path, newline="") as f:
+                self.fields = next(csv.reader(f), None)
+        elif self.csv_path.exists():
+            self.csv_path.unlink()
+        try:  # torch's writer needs the optional `tensorboard` package
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:
+            self.tb = None
+        else:
+            self.tb = SummaryWriter(str(out_dir / "tensorboard"))
+
+    def write(self, epoch: int, row: dict[str, float]) -> None:
+        row = {"epoch": epoch, **row}
+        if self.fields is None:
+            self.fields = list(row)
+            with open(self.csv_path, "w", newline="") as f:
+                csv.writer(f).writerow(self.fields)
+        with open(self.csv_path, "a", newline="") as f:
+            csv.writer(f).writerow([row.get(k, "") for k in self.fields])
+        if self.tb is not None:
+            for k, v in row.items():
+                if k != "epoch" and isinstance(v, float) and math.isfinite(v):
+                    self.tb.add_scalar(k.replace("train_", "train/").replace("val_", "val/"), v, epoch)
+            self.tb.flush()
+
+    def close(self) -> None:
+        if self.tb is not None:
+            self.tb.close()
+
+
+def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
+          val_data: Sequence[tuple[Recording, Scenario]] = ()) -> Path:
+    """Train ``config.variant`` on the scenarios of ``train_data``, validate on ``val_data`` (on the
+    training samples when empty) and return the path of the best checkpoint."""
+    from tqdm import tqdm
+
+    out_dir = Path(config.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    previous_threads = torch.get_num_threads()
+    previous_deterministic = torch.are_deterministic_algorithms_enabled()
+    torch.set_num_threads(config.threads)
+    torch.use_deterministic_algorithms(True)
+    logs = None
+    try:
+        torch.manual_seed(config.seed)
+        np.random.seed(config.seed)
+        cache = Path(config.cache_dir) if config.cache_dir else out_dir / "samples"
+        train_ds = build_dataset(train_data, config.data, cache)
+        val_ds = build_dataset(val_data, config.data, cache) if val_data else train_ds
+        kinds = label_kinds(config.variant)
+        model = ConstraintPlanner(config.model, use_constraint=uses_constraint(config.variant))
+        opt = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+        start_epoch, best_score = 0, math.inf
+        if config.resume:
+            ck = load_checkpoint(config.resume)
+            if ck["data_hash"] != train_ds.hash or ck["variant"] != config.variant:
+                raise DataError(config.resume, "data_hash", f"a checkpoint of variant {config.variant} on data "
+                                f"{train_ds.hash}", f"variant {ck['variant']} on data {ck['data_hash']}")
+            model.load_state_dict(ck["model_state"])
+            opt.load_state_dict(ck["optimizer_state"])
+            start_epoch, best_score = int(ck["epoch"]) + 1, float(ck["best_score"])
+        logs = _Logs(out_dir, resume=bool(config.resume))
+        best_path = out_dir / "best.pt"
+        n = len(train_ds)
+        for epoch in range(start_epoch, config.epochs):
+            lr = config.learning_rate * config.lr_decay ** (epoch // config.lr_decay_every_epochs)
+            for group in opt.param_groups:
+                group["lr"] = lr
+            # Order and masks depend only on (seed, epoch): a resumed run repeats them exactly.
+            order = torch.randperm(n, generator=torch.Generator().manual_seed(config.seed * 100_003 + epoch))
+            mask_gen = torch.Generator().manual_seed(config.seed * 100_019 + epoch)
+            sums: dict[str, float] = {}
+            batches = range(0, n, config.batch_size)
+            t0 = time.perf_counter()
+            for lo in tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", disable=not config.progress, leave=False):
+                batch = train_ds.batch(order[lo: lo + config.batch_size].tolist())
+                for k, v in train_step(model, opt, batch, kinds, config.loss, mask_gen).items():
+                    sums[k] = sums.get(k, 0.0) + v * len(batch.ego_pose)
+            row = {f"train_{k}": v / n for k, v in sums.items()}
+            row["train_samples_per_s"] = n / max(time.perf_counter() - t0, 1e-9)
+            row["lr"] = lr
+            metrics = evaluate(model, val_ds, kinds)
+            row.update({f"val_{k}": v for k, v in metrics.items()})
+            logs.write(epoch, row)
+            improved = metrics["score"] < best_score
+            best_score = min(best_score, metrics["score"])
+            state = planner_payload(model, config.variant, config.data, train_config=asdict(config),
+                                    data_hash=train_ds.hash, optimizer_state=opt.state_dict(), epoch=epoch,
+                                    metrics=row, best_score=best_score)
+            save_checkpoint(out_dir / "last.pt", state)
+            if improved:
+                save_checkpoint(best_path, state)
+        return best_path
+    finally:
+        if logs is not None:
+            logs.close()
+        torch.set_num_threads(previous_threads)
+        torch.use_deterministic_algorithms(previous_deterministic)
+
+
+def train_from_cli(variant: str, seed: int, data: str, epochs: int, out_dir: str | Path, **overrides) -> Path:
+    """``conplan train``: train on the train split of the comma-separated ``data`` families of the
+    scenario cache and validate on their val split. ``overrides`` set other TrainConfig fields, and
+    ``scenario_cache`` the cache to read scenarios from."""
+    from sumo_scenarios.catalog import select_scenarios
+
+    scenario_cache = overrides.pop("scenario_cache", None)
+    families = [f.strip() for f in data.split(",") if f.strip()]
+    if not families:
+        raise DataError(None, "data", "comma-separated scenario families", repr(data))
+    train_pairs = select_scenarios(",".join(f"{f}:train" for f in families), scenario_cache)
+    val_pairs: list[tuple[Recording, Scenario]] = []
+    for fam in families:
+        try:
+            val_pairs += select_scenarios(f"{fam}:val", scenario_cache)
+        except DataError:  # a family without a val split validates on nothing of its own
+            continue
+    config = TrainConfig(out_dir=str(out_dir), variant=variant, seed=seed, epochs=epochs, **overrides)
+    return train(config, train_pairs, val_pairs)

@@ -1,0 +1,55 @@
+import pytest
+import torch
+
+from planner.checkpoint import load_checkpoint, planner_payload, save_checkpoint
+from planner.dataset import DataConfig
+from planner.model import ConstraintPlanner, ModelConfig
+from sumo_scenarios.errors import DataError
+
+MARKER = "pickled-code-ran"
+
+
+class _Exploit:
+    """Unpickling this would create a marker file: the code a malicious checkpoint could run."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_checkpoint_round_trips(tmp_path):
+    torch.manual_seed(0)
+    cfg = ModelConfig(num_targets=7, node_completion=True)
+    model = ConstraintPlanner(cfg)
+    path = save_checkpoint(tmp_path / "m.pt", planner_payload(model, "collision", DataConfig(), epoch=3,
+                                                              metrics={"val_ade_m": 1.5}))
+    ck = load_checkpoint(path)
+    assert ck["variant"] == "collision" and ck["epoch"] == 3 and ck["metrics"] == {"val_ade_m": 1.5}
+    assert ModelConfig.from_dict(ck["model_config"]) == cfg
+    assert DataConfig.from_dict(ck["data_config"]) == DataConfig()
+    assert ck["versions"]["torch"] == torch.__version__
+    again = ConstraintPlanner(ModelConfig.from_dict(ck["model_config"]))
+    again.load_state_dict(ck["model_state"])
+    for (name, a), (_, b) in zip(model.state_dict().items(), again.state_dict().items(), strict=True):
+        assert torch.equal(a, b), name
+    assert not list(tmp_path.glob(".*partial"))
+
+
+def test_a_checkpoint_with_pickled_code_is_refused(tmp_path):
+    marker = tmp_path / MARKER
+    path = tmp_path / "evil.pt"
+    torch.save({"format": "conplan-planner", "model_state": _Exploit(marker)}, path)
+    with pytest.raises(DataError, match="weights_only"):
+        load_checkpoint(path)
+    assert not marker.exists()
+
+
+def test_other_files_are_refused_with_the_field_named(tmp_path):
+    path = tmp_path / "other.pt"
+    torch.save({"weights": torch.zeros(2)}, path)
+    with pytest.raises(DataError, match="format"):
+        load_checkpoint(path)
+    with pytest.raises(DataError, match="no such file"):
+        load_checkpoint(tmp_path / "missing.pt")

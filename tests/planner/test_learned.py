@@ -1,0 +1,59 @@
+import numpy as np
+import pytest
+import torch
+
+from planner.checkpoint import planner_payload, save_checkpoint
+from planner.dataset import DataConfig
+from planner.learned import LearnedPlanner
+from planner.model import ConstraintPlanner, ModelConfig
+from planner.plan import Plan
+from planner.scene import build_scene, history_from_log
+from tests.planner.scenes import make_scene, straight_roadmap
+
+
+def checkpoint(tmp_path, variant: str):
+    torch.manual_seed(0)
+    model = ConstraintPlanner(ModelConfig(), use_constraint=variant != "baseline")
+    return save_checkpoint(tmp_path / f"{variant}.pt", planner_payload(model, variant, DataConfig()))
+
+
+def test_learned_planner_returns_a_valid_plan(tmp_path):
+    planner = LearnedPlanner(checkpoint(tmp_path, "collision+offroad+stuck"))
+    assert planner.name == "learned"
+    scene = make_scene(straight_roadmap(), ego=(20.0, -1.6, 0.3, 8.0),
+                       agents=[("lead", "car", 40.0, -1.6, 0.0, 3.0), ("ped", "pedestrian", 30.0, 4.0, -1.5, 1.0)])
+    plan = planner.plan(scene)
+    assert isinstance(plan, Plan)
+    n = len(plan.candidates)
+    assert 0 < n <= 50 and plan.candidates.shape == (n, 30, 4)
+    assert plan.probabilities.sum() == pytest.approx(1.0)
+    assert ((plan.constraints >= 0) & (plan.constraints <= 1)).all()
+    assert plan.chosen == int(np.argmax(plan.probabilities))
+    # Map frame: every candidate starts about one step ahead of the ego, along its heading.
+    step = plan.candidates[:, 0, :2] - scene.ego_now[:2]
+    assert np.abs(np.linalg.norm(step, axis=1) - 0.8).max() < 0.2
+    assert np.abs(np.arctan2(step[:, 1], step[:, 0]) - 0.3).max() < 0.2
+    assert plan.attention_ids[:3] == ("ego", "lead", "ped")
+    assert len(plan.attention) == len(plan.attention_ids) and plan.attention.sum() == pytest.approx(1.0, abs=1e-5)
+    assert plan.planning_time_s > 0
+
+
+def test_baseline_checkpoint_plans_with_constraint_one(tmp_path):
+    planner = LearnedPlanner(checkpoint(tmp_path, "baseline"))
+    plan = planner.plan(make_scene(straight_roadmap()))
+    assert (plan.constraints == 1.0).all()
+    r = plan.rewards
+    np.testing.assert_allclose(plan.probabilities, np.exp(r - r.max()) / np.exp(r - r.max()).sum(), rtol=1e-6)
+
+
+@pytest.mark.sumo
+def test_learned_planner_on_the_tiny_recording(tmp_path, tiny_recording):
+    planner = LearnedPlanner(checkpoint(tmp_path, "collision"))
+    sc = tiny_recording.scenarios[0]
+    planner.reset(sc, tiny_recording)
+    t = sc.start_s + 1.0
+    scene = build_scene(history_from_log(tiny_recording.log, t, 11), time_s=t, scenario=sc,
+                        roadmap=tiny_recording.roadmap)
+    plan = planner.plan(scene)
+    assert 0 < len(plan.candidates) <= 50 and plan.probabilities.sum() == pytest.approx(1.0)
+    assert any(i.startswith("centre:") for i in plan.attention_ids)

@@ -1,0 +1,62 @@
+import math
+
+import pytest
+import torch
+
+from planner.losses import constraint_loss, reward_loss, target_loss, trajectory_distance
+
+
+def logit(p):
+    return math.log(p / (1.0 - p))
+
+
+def test_constraint_loss_equals_the_papers_formula_on_three_candidates():
+    # Candidate 0 is the best (label 1), 1 violates (label 0), 2 is unlabelled.
+    c = [0.9, 0.2, 0.6]
+    logits = torch.tensor([[logit(p) for p in c]])
+    labels = torch.tensor([[1, 0, -1]])
+    by_hand = (-math.log(1.0 - 0.2) - math.log(0.9)) / (1 + 1)
+    assert constraint_loss(logits, labels).item() == pytest.approx(by_hand, rel=1e-6)
+
+
+def test_constraint_loss_two_violators_and_a_violating_best_averaged_over_scenes():
+    c = torch.tensor([[0.7, 0.3, 0.4], [0.5, 0.8, 0.1]])
+    labels = torch.tensor([[1, 0, 0], [0, -1, -1]])  # scene 2: the best violates, so no label 1
+    scene1 = (-math.log(0.7) - math.log(0.7) - math.log(0.6)) / 3
+    scene2 = -math.log(0.5) / 2
+    got = constraint_loss(torch.logit(c), labels).item()
+    assert got == pytest.approx((scene1 + scene2) / 2, rel=1e-6)
+    # A scene without labels (the baseline) does not count.
+    none = torch.full((1, 3), -1)
+    assert constraint_loss(torch.zeros(1, 3), none).item() == 0.0
+
+
+def test_reward_loss_is_cross_entropy_against_softmax_of_distance():
+    r = torch.tensor([[1.0, 0.0, -1.0, 5.0]])
+    mask = torch.tensor([[True, True, True, False]])
+    d = torch.tensor([[2.0, 1.0, 3.0, 0.0]])
+    alpha = 1.0
+    p_target = torch.softmax(-d[0, :3] / alpha, 0)
+    by_hand = -(p_target * torch.log_softmax(r[0, :3], 0)).sum()
+    assert reward_loss(r, mask, d, alpha).item() == pytest.approx(by_hand.item(), rel=1e-6)
+    # With TNT's alpha the target is one-hot on the nearest candidate.
+    assert reward_loss(r, mask, d, 0.01).item() == pytest.approx(-torch.log_softmax(r[0, :3], 0)[1].item(), rel=1e-5)
+
+
+def test_target_loss_positive_is_nearest_candidate_and_offset_regresses_the_rest():
+    targets = torch.tensor([[[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]]])
+    mask = torch.ones(1, 3, dtype=torch.bool)
+    gt_end = torch.tensor([[10.5, 0.2]])
+    logits = torch.tensor([[0.0, 2.0, 1.0]])
+    offsets = torch.zeros(1, 3, 2)
+    cls, off = target_loss(logits, offsets, targets, mask, gt_end)
+    assert cls.item() == pytest.approx(-torch.log_softmax(logits[0], 0)[1].item(), rel=1e-6)
+    huber = ((0.5 * 0.5 ** 2) + (0.5 * 0.2 ** 2)) / 2
+    assert off.item() == pytest.approx(huber, rel=1e-6)
+
+
+def test_trajectory_distance_is_squared_l2_over_the_whole_trajectory():
+    gt = torch.zeros(1, 3, 4)
+    traj = torch.zeros(1, 2, 3, 4)
+    traj[0, 1, :, 1] = 2.0
+    assert trajectory_distance(traj, gt).tolist() == [[0.0, 12.0]]

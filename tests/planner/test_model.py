@@ -1,0 +1,110 @@
+import numpy as np
+import pytest
+import torch
+
+from planner.dataset import collate_inputs
+from planner.labels import LabelKinds, constraint_labels
+from planner.losses import LossWeights, total_loss
+from planner.model import ConstraintPlanner, ModelConfig, nms_select, selection_probabilities
+from planner.plan import selection_probabilities as selection_probabilities_np
+from planner.vectorize import states_to_ego_frame, states_to_map_frame, vectorize
+from tests.planner.scenes import EGO_SIZE, make_scene, straight_roadmap
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    rm = straight_roadmap()
+    return [
+        make_scene(rm, ego=(20.0, -1.6, 0.0, 10.0), agents=[("lead", "car", 45.0, -1.6, 0.0, 3.0)]),
+        make_scene(rm, ego=(60.0, 1.6, 0.0, 5.0), route=("E0_1",),
+                   agents=[("b", "bicycle", 70.0, 1.6, 0.0, 4.0), ("p", "pedestrian", 75.0, 4.0, -1.5, 1.0)]),
+    ]
+
+
+def expert_future(scene, speed=None):
+    """The ego's constant-speed future (T, 4) in its own frame."""
+    v = scene.ego_now[3] if speed is None else speed
+    t = 0.1 * np.arange(1, 31)
+    return np.stack([v * t, np.zeros(30), np.zeros(30), np.full(30, v)], axis=1)
+
+
+def test_gradients_reach_every_parameter_with_node_completion(scenes):
+    torch.manual_seed(0)
+    model = ConstraintPlanner(ModelConfig(node_completion=True, node_mask_fraction=0.5))
+    svs = [vectorize(s) for s in scenes]
+    inp = collate_inputs(svs)
+    gt = torch.tensor(np.stack([expert_future(s) for s in scenes]), dtype=torch.float32)
+    node_mask = model.node_mask(inp, torch.Generator().manual_seed(1))
+    assert node_mask.any() and not node_mask[inp.polyline_slot % inp.polyline_mask.shape[1] == 0].any()
+    out = model(inp, gt_target=gt[:, -1, :2], node_mask=node_mask)
+    # Labels from the real labelling code, on the map-frame candidates.
+    labels = torch.full(out.selected_mask.shape, -1)
+    for b, (sv, sc) in enumerate(zip(svs, scenes, strict=True)):
+        n = int(out.selected_mask[b].sum())
+        cand = states_to_map_frame(out.trajectories[b, :n].detach().numpy(), sv.ego_pose)
+        v = constraint_labels(cand, states_to_map_frame(gt[b].numpy(), sv.ego_pose), sv.ego_pose[:2], EGO_SIZE,
+                              np.zeros((0, 30, 5)), sc.roadmap.drivable_area, LabelKinds())
+        labels[b, :n] = torch.from_numpy(v.labels.astype(np.int64))
+        labels[b, (v.best + 1) % n] = 0  # at least one violator per scene, whatever the random model drew
+    loss, parts = total_loss(out, inp, gt, labels, LossWeights())
+    assert set(parts) == {"target_cls", "target_offset", "motion", "reward", "constraint", "node_completion"}
+    loss.backward()
+    silent = [name for name, p in model.named_parameters() if p.grad is None or not (p.grad != 0).any()]
+    assert silent == []
+
+
+def test_outputs_are_consistent_and_padding_does_not_change_a_scene(scenes):
+    torch.manual_seed(0)
+    model = ConstraintPlanner(ModelConfig()).eval()
+    svs = [vectorize(s) for s in scenes]
+    with torch.no_grad():
+        both = model(collate_inputs(svs))
+        alone = model(collate_inputs(svs[1:]))
+    m = int(both.selected_mask[1].sum())
+    assert 0 < m <= 50 and both.trajectories.shape[2:] == (30, 4)
+    assert torch.allclose(both.probabilities.sum(dim=1), torch.ones(2))
+    torch.testing.assert_close(both.trajectories[1, :m], alone.trajectories[0, :m], atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(both.rewards[1, :m], alone.rewards[0, :m], atol=1e-5, rtol=1e-5)
+    p1 = svs[1].num_polylines
+    torch.testing.assert_close(both.attention[1, :p1], alone.attention[0, :p1], atol=1e-6, rtol=1e-5)
+    assert torch.allclose(both.attention[1].sum(), torch.tensor(1.0)) and (both.attention[1, p1:] == 0).all()
+    # Trajectories start from the ego's current state: the first step is about v dt ahead.
+    first = both.trajectories[0, :, 0]
+    assert (first[:, 0] - 1.0).abs().max() < 0.2 and first[:, 1].abs().max() < 0.1
+
+
+def test_baseline_model_has_constraint_one():
+    torch.manual_seed(0)
+    scene = make_scene(straight_roadmap())
+    model = ConstraintPlanner(ModelConfig(), use_constraint=False).eval()
+    with torch.no_grad():
+        out = model(collate_inputs([vectorize(scene)]))
+    assert (out.constraints == 1.0).all()
+    m = out.selected_mask[0]
+    p = torch.softmax(out.rewards[0, m], 0)
+    torch.testing.assert_close(out.probabilities[0, m], p)
+
+
+def test_nms_suppresses_targets_closer_than_the_threshold():
+    pts = np.array([[0.0, 0.0], [0.5, 0.0], [3.0, 0.0], [3.2, 0.0], [10.0, 0.0]])
+    scores = np.array([5.0, 4.0, 3.0, 2.0, 1.0])
+    assert nms_select(pts, scores, 3, 1.0).tolist() == [0, 2, 4]
+    # Fewer survivors than M: the best suppressed ones fill up.
+    assert nms_select(pts, scores, 4, 1.0).tolist() == [0, 2, 4, 1]
+    assert sorted(nms_select(pts[:2], scores[:2], 3, 1.0).tolist()) == [0, 1]
+
+
+def test_torch_selection_probabilities_match_the_numpy_contract():
+    r = torch.tensor([[2.0, -1.0, 0.5, 30.0]])
+    c = torch.tensor([[0.9, 0.1, 0.0, 0.7]])
+    mask = torch.tensor([[True, True, True, False]])
+    p = selection_probabilities(r, c, mask)[0, :3].numpy()
+    np.testing.assert_allclose(p, selection_probabilities_np(r[0, :3].numpy(), c[0, :3].numpy()), rtol=1e-6)
+    zero = selection_probabilities(r, torch.zeros_like(c), mask)[0, :3].numpy()
+    np.testing.assert_allclose(zero, selection_probabilities_np(r[0, :3].numpy(), np.zeros(3)), rtol=1e-6)
+
+
+def test_ego_frame_future_round_trip(scenes):
+    sv = vectorize(scenes[1])
+    fut = expert_future(scenes[1])
+    np.testing.assert_allclose(states_to_ego_frame(states_to_map_frame(fut, sv.ego_pose), sv.ego_pose), fut, atol=1e-9)

@@ -1,0 +1,65 @@
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from planner.checkpoint import load_checkpoint
+from planner.dataset import DataConfig, build_dataset
+from planner.learned import LearnedPlanner
+from planner.train import TrainConfig, auroc, train
+
+
+def test_auroc_by_hand():
+    assert auroc(np.array([0.1, 0.4, 0.35, 0.8]), np.array([0, 0, 1, 1])) == pytest.approx(0.75)
+    assert auroc(np.array([0.5, 0.5]), np.array([0, 1])) == pytest.approx(0.5)
+    assert np.isnan(auroc(np.array([0.5]), np.array([1])))
+
+
+@pytest.mark.sumo
+def test_samples_are_cached_by_content(tmp_path, tiny_recording):
+    pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios[:2]]
+    ds = build_dataset(pairs, DataConfig(), tmp_path)
+    files = list(tmp_path.glob("samples-*.npz"))
+    assert len(files) == 1 and len(ds) > 0
+    again = build_dataset(pairs, DataConfig(), tmp_path)
+    assert again.hash == ds.hash and np.array_equal(again.a["vectors"], ds.a["vectors"])
+    other = build_dataset(pairs, DataConfig(sample_every_s=1.0), tmp_path)
+    assert other.hash != ds.hash and len(other) < len(ds)
+    assert (np.abs(ds.a["gt"][:, 0, 1]) < 1.0).all()  # the ego's future in its own frame starts ahead
+
+
+@pytest.mark.sumo
+def test_resumed_training_repeats_an_uninterrupted_run(tmp_path, tiny_recording):
+    pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios[:2]]
+
+    def cfg(name, epochs, resume=None):
+        return TrainConfig(out_dir=str(tmp_path / name), epochs=epochs, batch_size=8, progress=False,
+                           cache_dir=str(tmp_path / "cache"), resume=resume)
+
+    whole = load_checkpoint(train(cfg("whole", 2), pairs).parent / "last.pt")
+    train(cfg("part", 1), pairs)
+    resumed = load_checkpoint(train(cfg("part", 2, resume=str(tmp_path / "part" / "last.pt")), pairs).parent / "last.pt")
+    assert resumed["epoch"] == 1
+    for k, v in whole["model_state"].items():
+        assert torch.equal(v, resumed["model_state"][k]), k
+    rows = list(csv.DictReader(open(tmp_path / "part" / "metrics.csv")))
+    assert [r["epoch"] for r in rows] == ["0", "1"]
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_training_lowers_the_loss_and_learns_the_constraints(tmp_path, tiny_recording):
+    pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios]
+    config = TrainConfig(out_dir=str(tmp_path / "run"), variant="collision+offroad+stuck", epochs=16, batch_size=16,
+                         progress=False, seed=0)
+    best = train(config, pairs)  # validates on its own training samples
+    rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
+    assert len(rows) == 16
+    assert float(rows[-1]["train_loss"]) < 0.8 * float(rows[0]["train_loss"])
+    last = rows[-1]
+    assert float(last["val_labelled_candidates"]) > 100
+    assert float(last["val_constraint_auroc"]) > 0.9, last
+    ck = load_checkpoint(best)
+    assert ck["variant"] == "collision+offroad+stuck" and ck["metrics"]["val_score"] == ck["best_score"]
+    LearnedPlanner(best)
