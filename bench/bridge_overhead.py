@@ -7,6 +7,9 @@
 Prints the wall times and the ratios, and exits non-zero when (b)/(a) exceeds the target.
 
     python bench/bridge_overhead.py [--scenario ID] [--repeats 3]
+
+By default the recording is the real NGSIM I-80 traffic shipped with conplan (200 vehicles over 10 s),
+replayed whole: the per-agent work of a busy scene, where a bridge's overhead would show.
 """
 
 from __future__ import annotations
@@ -14,7 +17,9 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -72,40 +77,43 @@ def full_bridge(recording, scenario) -> float:
     return time.perf_counter() - start
 
 
-def busiest_scenario(pairs):
-    """The scenario whose window holds the most agents: where the bridge's per-agent work shows."""
-    from sumo_scenarios.tracks import tracks_from_log
+def i80_replay(tmp: Path):
+    """The real NGSIM I-80 recording shipped with conplan (200 vehicles), replayed whole."""
+    import sumo_scenarios
+    from sumo_scenarios.convert.smarts import convert_smarts
+    from sumo_scenarios.extract import replay_scenario
 
-    def agents(pair):
-        rec, sc = pair
-        return len(tracks_from_log(rec.log, sc.start_s - sc.history_s, sc.end_s, 0.1).ids)
-
-    return max(pairs, key=agents)
+    data = Path(sumo_scenarios.__file__).parent / "data" / "ngsim_i80"
+    recording = convert_smarts(next(data.glob("*.shf")), data / "i80.net.xml", tmp / "i80", split="test").recording
+    return recording, replay_scenario(recording.meta.id, recording.log, recording.roadmap)
 
 
 def main(argv=None) -> int:
-    from sumo_scenarios.catalog import resolve_scenario, select_scenarios
-    from sumo_scenarios.families import build_families
+    from sumo_scenarios.catalog import resolve_scenario
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default=None, help="scenario id (default: the busiest bundled one)")
-    parser.add_argument("--selection", default="tiny", help="where to look for the busiest scenario")
+    parser.add_argument("--scenario", default=None, help="a scenario id (default: the NGSIM I-80 recording, replayed whole)")
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
-    if args.scenario:
-        recording, scenario = resolve_scenario(args.scenario)
-    else:
-        build_families([args.selection.split(":")[0]])
-        recording, scenario = busiest_scenario(select_scenarios(args.selection))
-    recording.log, recording.roadmap  # load once, outside the timings  # noqa: B018
+    with tempfile.TemporaryDirectory(prefix="conplan-bench-") as tmp:
+        if args.scenario:
+            recording, scenario = resolve_scenario(args.scenario)
+        else:
+            recording, scenario = i80_replay(Path(tmp))
+        return _measure(recording, scenario, args.repeats)
+
+
+def _measure(recording, scenario, repeats: int) -> int:
+    _ = recording.log, recording.roadmap  # loaded once, outside the timings
     times = {"a": [], "b": [], "c": []}
-    for _ in range(args.repeats):  # interleaved, so that machine noise hits all three alike
+    for _ in range(repeats):  # interleaved, so that machine noise hits all three alike
         times["a"].append(bare_replay("libsumo", recording, scenario))
         times["b"].append(full_bridge(recording, scenario))
         times["c"].append(bare_replay("traci", recording, scenario))
     med = {k: statistics.median(v) for k, v in times.items()}
     steps = int(round((scenario.end_s - scenario.start_s + scenario.history_s) / 0.1)) + 1
-    print(f"scenario {scenario.id}: {steps} steps, median of {args.repeats} runs")
+    agents = recording.log["agent_id"].nunique()
+    print(f"scenario {scenario.id}: {agents} agents, {steps} steps, median of {repeats} runs")
     print(f"  (a) bare libsumo replay      {med['a'] * 1e3:8.1f} ms")
     print(f"  (b) full bridge + metrics    {med['b'] * 1e3:8.1f} ms")
     print(f"  (c) bare replay over TraCI   {med['c'] * 1e3:8.1f} ms")

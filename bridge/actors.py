@@ -45,7 +45,7 @@ class Actors:
         self.api = api
         self._types: set[str] = set()
         self.length_m: dict[str, float] = {}
-        self.kind: dict[str, str] = {}
+        self.extra_keep: dict[str, int] = {}  # moveToXY flags beyond the mode's: ignore lane permissions
         self.released: set[str] = set()
         self._route_count = 0
         from_c = api.constants
@@ -74,7 +74,7 @@ class Actors:
         api.vehicle.setLaneChangeMode(agent_id, GHOST_LANE_CHANGE_MODE)
         api.vehicle.subscribe(agent_id, self._vars)
         self.length_m[agent_id] = float(length_m)
-        self.kind[agent_id] = kind
+        self.extra_keep[agent_id] = IGNORE_PERMISSIONS if kind in ("bicycle", "pedestrian") else 0
 
     def move(self, agent_ids: list[str], states: np.ndarray, on_route: bool = False) -> None:
         """Put ghosts at box-centre states (n, 4) for the next step, with their speed."""
@@ -83,12 +83,13 @@ class Actors:
         lengths = np.array([self.length_m[a] for a in agent_ids])
         fx, fy = centre_to_front(states[:, 0], states[:, 1], states[:, 2], lengths)
         angles = heading_to_sumo_angle(states[:, 2])
-        vehicle = self.api.vehicle
+        move_to, set_speed = self.api.vehicle.moveToXY, self.api.vehicle.setSpeed
         base = KEEP_ROUTE_ON_ROUTE if on_route else KEEP_ROUTE_ANYWHERE
-        for i, agent_id in enumerate(agent_ids):
-            keep = base | IGNORE_PERMISSIONS if self.kind[agent_id] in ("bicycle", "pedestrian") else base
-            vehicle.moveToXY(agent_id, "", 0, float(fx[i]), float(fy[i]), float(angles[i]), keep)
-            vehicle.setSpeed(agent_id, float(states[i, 3]))
+        keep = [base | self.extra_keep[a] for a in agent_ids]
+        for agent_id, x, y, angle, speed, k in zip(agent_ids, fx.tolist(), fy.tolist(), angles.tolist(),
+                                                   states[:, 3].tolist(), keep, strict=True):
+            move_to(agent_id, "", 0, x, y, angle, k)
+            set_speed(agent_id, speed)
 
     def release(self, agent_id: str, speed_mps: float) -> None:
         """Hand a ghost to SUMO's driver model, keeping its current speed."""
@@ -104,7 +105,7 @@ class Actors:
             self.api.vehicle.unsubscribe(agent_id)  # a subscription to a removed vehicle fails the next step
             self.api.vehicle.remove(agent_id)
         self.length_m.pop(agent_id, None)
-        self.kind.pop(agent_id, None)
+        self.extra_keep.pop(agent_id, None)
         self.released.discard(agent_id)
 
     def read(self) -> tuple[list[str], np.ndarray]:

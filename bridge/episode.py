@@ -25,7 +25,6 @@ from planner.plan import Plan, Planner
 from planner.scene import HORIZON_S, StateHistory, build_scene
 from sumo_scenarios.errors import DataError
 from sumo_scenarios.recording import Recording, Scenario
-from sumo_scenarios.tracks import tracks_from_log
 
 
 class EpisodeTimeout(RuntimeError):
@@ -69,7 +68,7 @@ class EpisodeResult:
     wall_time_s: float
     sim_time_s: float
     handed_over: int
-    sumo_collisions: int
+    sumo_collision_steps: int
     sumo_version: str
     trace: EpisodeTrace | None = field(default=None, repr=False)
     plans: tuple[Plan, ...] = field(default=(), repr=False)
@@ -105,7 +104,10 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
     last = int(round((scenario.end_s - t0) / dt))
     replan_steps = int(round(config.replan_period_s / dt))
     source = recording.root / "log.parquet"
-    tracks = tracks_from_log(recording.log, t0, scenario.end_s, dt, source=str(source))
+    try:
+        tracks = recording.tracks(dt).window(t0, scenario.end_s)
+    except ValueError as exc:
+        raise DataError(source, "t", f"the log to cover scenario {scenario.id!r}", str(exc)) from exc
     if scenario.ego_id not in tracks.ids:
         raise DataError(source, "agent_id", f"the ego {scenario.ego_id!r} of scenario {scenario.id!r} in the log")
     ego = tracks.index(scenario.ego_id)
@@ -126,7 +128,7 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
     plans: list[Plan] = []
     plan_steps: list[int] = []
     plan_times: list[float] = []
-    sumo_pairs: set[tuple[str, str]] = set()  # SUMO's own collision reports with the ego, a cross-check
+    sumo_collision_steps = 0  # steps at which SUMO's own check saw the ego collide: a cross-check only
     planner.reset(scenario, recording)
     # SUMO's clock runs one step ahead of the log's: what is set before a step shows after it.
     options = SumoOptions(seed=config.seed, step_s=dt, begin_s=t0, fcd_file=config.fcd_file)
@@ -161,7 +163,7 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
             rows = [index[agent_id] for agent_id in read_ids]
             states[rows, k] = read_states
             valid[rows, k] = True
-            sumo_pairs.update((c.collider, c.victim) for c in api.simulation.getCollisions() if ids[ego] in (c.collider, c.victim))
+            sumo_collision_steps += ids[ego] in api.simulation.getCollidingVehiclesIDList()
             # SUMO removes a vehicle that reaches the end of its route: a released one is gone for good,
             # a ghost whose log goes on (off the end of the net) is added again at the next step.
             vanished = in_sumo & ~valid[:, k]
@@ -217,7 +219,7 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
         wall_time_s=time.perf_counter() - wall0,
         sim_time_s=(last - history_steps) * dt,
         handed_over=int(released.sum()),
-        sumo_collisions=len(sumo_pairs),
+        sumo_collision_steps=int(sumo_collision_steps),
         sumo_version=sumo_version,
         trace=trace if config.keep_trace else None,
         plans=tuple(plans) if config.keep_trace else (),

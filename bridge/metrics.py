@@ -134,7 +134,23 @@ def distance_driven(trace: EpisodeTrace) -> float:
 
 
 RISK_CHUNK_ELEMENTS = 2_000_000
-"""Candidate x time x agent comparisons per vectorised batch: bounds the memory of risk_factor."""
+"""Candidate-box x time comparisons per vectorised batch: bounds the memory of risk_factor."""
+
+
+def _near_pairs(trace: EpisodeTrace, ks: np.ndarray, cand: np.ndarray, future_xy: np.ndarray):
+    """(plan, agent) index pairs that could touch: a cheap distance test before the boxes.
+
+    ``cand`` (P, N, T, 4) are plans made at steps ``ks`` (P,); ``future_xy`` (A, P, T, 2) the agents'
+    positions over each plan's horizon, NaN where absent.
+    """
+    ego_xy = trace.ego_states[ks, :2]  # (P, 2)
+    d = cand[..., :2] - ego_xy[:, None, None]
+    reach = np.sqrt((d**2).sum(-1).max(axis=(1, 2)))  # (P,) how far any candidate goes
+    reach += (np.hypot(*trace.ego_size) + np.hypot(*trace.agent_sizes.T).max()) / 2.0
+    d = future_xy - ego_xy[None, :, None]
+    dist2 = np.nan_to_num((d**2).sum(-1), nan=np.inf).min(axis=2)  # (A, P)
+    a_idx, p_idx = np.nonzero(dist2 <= reach[None] ** 2)
+    return p_idx, a_idx
 
 
 def risk_factor(trace: EpisodeTrace) -> float:
@@ -145,28 +161,27 @@ def risk_factor(trace: EpisodeTrace) -> float:
     """
     others = agent_boxes(trace.agent_states, trace.agent_valid, trace.agent_sizes)  # (A, S, 5)
     n_agents, steps = others.shape[:2]
-    plans = [(k, c) for k, c in zip(trace.plan_steps, trace.plan_candidates, strict=True) if k < steps - 1]
-    if not plans:
+    by_shape: dict[tuple[int, int], list[tuple[int, np.ndarray]]] = {}
+    for k, c in zip(trace.plan_steps, trace.plan_candidates, strict=True):
+        if k < steps - 1:
+            by_shape.setdefault(c.shape[:2], []).append((k, c))
+    if not by_shape or n_agents == 0:
         return 0.0
-    if n_agents == 0:
-        return 0.0
-    padded = np.concatenate([others, np.full((n_agents, 1, 5), np.nan)], axis=1)  # step S is "absent"
+    padded = np.concatenate([others, np.full((n_agents, 1, 5), np.nan)], axis=1)  # step S: absent
     fractions = []
-    i = 0
-    while i < len(plans):
-        n, t = plans[i][1].shape[:2]
-        per_plan = n * t * n_agents
-        j = i
-        while j < len(plans) and plans[j][1].shape[:2] == (n, t) and (j - i + 1) * per_plan <= max(RISK_CHUNK_ELEMENTS, per_plan):
-            j += 1
-        ks = np.array([k for k, _ in plans[i:j]])
-        cand = np.stack([c for _, c in plans[i:j]])  # (P, N, T, 4)
+    for (n, t), plans in by_shape.items():
+        ks = np.array([k for k, _ in plans])
+        cand = np.stack([c for _, c in plans])  # (P, N, T, 4)
         boxes = make_boxes(*np.moveaxis(cand[..., :3], -1, 0), *trace.ego_size)  # (P, N, T, 5)
         future_steps = np.minimum(ks[:, None] + 1 + np.arange(t), steps)  # (P, T); S = past the end
-        future = np.moveaxis(padded[:, future_steps], 0, 2)  # (P, T, A, 5)
-        hit = boxes_overlap(boxes[:, :, :, None, :], future[:, None]).any(axis=(2, 3))  # (P, N)
+        p_idx, a_idx = _near_pairs(trace, ks, cand, padded[:, future_steps, :2])
+        hit = np.zeros((len(plans), n), dtype=bool)
+        chunk = max(1, RISK_CHUNK_ELEMENTS // (n * t))
+        for lo in range(0, len(p_idx), chunk):
+            pp, aa = p_idx[lo: lo + chunk], a_idx[lo: lo + chunk]
+            future = padded[aa[:, None], future_steps[pp]]  # (Q, T, 5)
+            np.logical_or.at(hit, pp, boxes_overlap(boxes[pp], future[:, None]).any(axis=2))
         fractions.extend(hit.mean(axis=1))
-        i = j
     return float(np.mean(fractions))
 
 

@@ -121,14 +121,11 @@ def build_scene(
     if not history.valid[e, -1]:
         raise ValueError(f"ego {scenario.ego_id!r} is not present at t={time_s:.2f} s")
     ego_xy = history.states[e, -1, :2]
-    others = np.array([i for i in range(len(history.ids)) if i != e], dtype=int)
-    if len(others):
-        now_valid = history.valid[others, -1]
-        d = np.linalg.norm(history.states[others, -1, :2] - ego_xy, axis=1)
-        d = np.where(now_valid, d, np.inf)
-        order = np.argsort(d, kind="stable")
-        order = order[d[order] <= radius_m][:max_agents]
-        others = others[order]
+    d = np.linalg.norm(history.states[:, -1, :2] - ego_xy, axis=1)
+    d[~history.valid[:, -1]] = np.inf
+    d[e] = np.inf
+    near = np.flatnonzero(d <= radius_m)
+    others = near[np.argsort(d[near], kind="stable")][:max_agents]
     agents = history.select(others)
     return Scene(
         time_s=float(time_s),

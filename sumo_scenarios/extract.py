@@ -214,3 +214,20 @@ def overlapping_pairs(log: pd.DataFrame) -> pd.DataFrame:
         "agent_a": np.where(swap, b, a),
         "agent_b": np.where(swap, a, b),
     })
+
+
+def replay_scenario(recording_id: str, log: pd.DataFrame, roadmap: RoadMap, history_s: float = 1.0,
+                    split: str = "test") -> Scenario:
+    """One scenario over the whole log, the longest-lived vehicle as the ego: for replaying a recording
+    as it is (fidelity checks, benchmarks), not for evaluating planners."""
+    vehicles = log[log["kind"].isin(VEHICLE_KINDS)]
+    if vehicles.empty:
+        raise DataError(f"log of recording {recording_id}", "kind", "at least one vehicle")
+    ego_id = str(vehicles.groupby("agent_id")["frame"].count().idxmax())
+    track = vehicles[vehicles["agent_id"] == ego_id].sort_values("t")
+    lanes = match_lanes(roadmap, track[["x", "y"]].to_numpy(dtype=float), track["heading"].to_numpy(dtype=float))
+    end = track.iloc[-1]
+    start_s = float(track["t"].iloc[0]) + history_s
+    return Scenario(f"{recording_id}/{ego_id}@replay", recording_id, ego_id, round(start_s, 6),
+                    round(float(end["t"]), 6), history_s, (float(end["x"]), float(end["y"])),
+                    float(end["heading"]), lanes, split)

@@ -44,16 +44,26 @@ def boxes_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
     ``a`` of shape (..., 5) and ``b`` of shape (..., 5) broadcast against each other, so that candidates
     (N, T, 1, 5) against agents (1, T, M, 5) give (N, T, M). Invalid agents can be given NaN boxes:
-    every comparison with NaN is False, so they never overlap.
+    every comparison with NaN is False, so they never overlap. A circle test first leaves only the
+    pairs whose circumscribed circles meet for the separating-axis test.
     """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    ca, sa = np.cos(a[..., HEADING]), np.sin(a[..., HEADING])
-    cb, sb = np.cos(b[..., HEADING]), np.sin(b[..., HEADING])
-    dx = b[..., X] - a[..., X]
-    dy = b[..., Y] - a[..., Y]
-    hla, hwa = a[..., LENGTH] / 2.0, a[..., WIDTH] / 2.0
-    hlb, hwb = b[..., LENGTH] / 2.0, b[..., WIDTH] / 2.0
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    reach = (np.hypot(a[..., LENGTH], a[..., WIDTH]) + np.hypot(b[..., LENGTH], b[..., WIDTH])) / 2.0
+    near = (a[..., X] - b[..., X]) ** 2 + (a[..., Y] - b[..., Y]) ** 2 <= (reach + CONTACT_TOLERANCE_M) ** 2
+    out = np.zeros(near.shape, dtype=bool)
+    if near.any():
+        out[near] = _separating_axes_overlap(a[near], b[near])
+    return out
+
+
+def _separating_axes_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The separating-axis test on boxes (n, 5) paired row by row."""
+    ca, sa = np.cos(a[:, HEADING]), np.sin(a[:, HEADING])
+    cb, sb = np.cos(b[:, HEADING]), np.sin(b[:, HEADING])
+    dx = b[:, X] - a[:, X]
+    dy = b[:, Y] - a[:, Y]
+    hla, hwa = a[:, LENGTH] / 2.0, a[:, WIDTH] / 2.0
+    hlb, hwb = b[:, LENGTH] / 2.0, b[:, WIDTH] / 2.0
     # |cos| and |sin| of the relative heading give every cross projection of the four axes.
     cos_rel = np.abs(ca * cb + sa * sb)
     sin_rel = np.abs(sa * cb - ca * sb)
@@ -64,8 +74,7 @@ def boxes_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     # Axes of b.
     sep |= np.abs(dx * cb + dy * sb) > hlb + hla * cos_rel + hwa * sin_rel + tol
     sep |= np.abs(-dx * sb + dy * cb) > hwb + hla * sin_rel + hwa * cos_rel + tol
-    valid = np.isfinite(dx) & np.isfinite(dy)
-    return ~sep & valid
+    return ~sep
 
 
 def box_polygon(box) -> shapely.Polygon:

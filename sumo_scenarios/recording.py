@@ -21,6 +21,7 @@ import pandas as pd
 from sumo_scenarios.errors import DataError, require_file
 from sumo_scenarios.log import read_log, validate_log
 from sumo_scenarios.roadmap import RoadMap, load_roadmap
+from sumo_scenarios.tracks import Tracks, tracks_from_log
 
 SPLITS = ("train", "val", "test")
 FORMAT_VERSION = 1
@@ -110,6 +111,10 @@ class Recording:
     def log(self) -> pd.DataFrame:
         return _cached_log(str(self.root / "log.parquet"))
 
+    def tracks(self, dt_s: float) -> Tracks:
+        """The whole log as dense tracks at step ``dt_s`` (built once per log file and step)."""
+        return _cached_tracks(str(self.root / "log.parquet"), dt_s)
+
     @property
     def roadmap(self) -> RoadMap:
         return load_roadmap(self.net_path)
@@ -124,6 +129,12 @@ class Recording:
 @functools.lru_cache(maxsize=8)
 def _cached_log(path: str) -> pd.DataFrame:
     return read_log(path)
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_tracks(path: str, dt_s: float) -> Tracks:
+    log = _cached_log(path)
+    return tracks_from_log(log, float(log["t"].min()), float(log["t"].max()), dt_s, source=path)
 
 
 def load_recording(root: str | Path) -> Recording:
@@ -183,4 +194,5 @@ def write_recording(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     _cached_log.cache_clear()
+    _cached_tracks.cache_clear()
     return load_recording(root)

@@ -36,6 +36,18 @@ class Tracks:
     def index(self, agent_id: str) -> int:
         return self.ids.index(agent_id)
 
+    def window(self, t0_s: float, t1_s: float) -> Tracks:
+        """The steps from ``t0_s`` to ``t1_s`` (inside these tracks), of the agents present in them."""
+        lo, hi = self.step_of(t0_s), self.step_of(t1_s)
+        if lo < 0 or hi >= self.steps or hi < lo:
+            raise ValueError(f"window [{t0_s}, {t1_s}] s is outside the tracks' [{self.t0_s}, "
+                             f"{self.t0_s + (self.steps - 1) * self.dt_s}] s")
+        valid = self.valid[:, lo: hi + 1]
+        keep = np.flatnonzero(valid.any(axis=1))
+        return Tracks(self.t0_s + lo * self.dt_s, self.dt_s, tuple(self.ids[a] for a in keep),
+                      tuple(self.kinds[a] for a in keep), self.sizes[keep], self.states[keep, lo: hi + 1],
+                      valid[keep])
+
     def boxes(self, step: int) -> np.ndarray:
         """Boxes (A, 5) at a step, NaN where an agent is absent."""
         b = np.concatenate([self.states[:, step, :3], self.sizes], axis=1)
