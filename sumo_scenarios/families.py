@@ -14,11 +14,15 @@ from pathlib import Path
 
 from sumo_scenarios.catalog import cache_dir, list_recordings
 from sumo_scenarios.errors import DataError
+from sumo_scenarios.families_ind import build_ind
+from sumo_scenarios.families_trafficjams import build_trafficjams
 from sumo_scenarios.recording import Recording
 from sumo_scenarios.tiny import build_tiny
 
 FAMILIES: dict[str, Callable[[Path], list[Recording]]] = {
     "tiny": build_tiny,
+    "ind": build_ind,
+    "trafficjams": build_trafficjams,
 }
 
 
