@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install demo test test-fast bench lint clean scenarios
+.PHONY: install browser demo test test-fast bench lint clean scenarios
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,10 +15,14 @@ $(STAMP): pyproject.toml constraints.txt
 
 install: $(STAMP)
 
+# Headless Chromium for the report test (tests/eval/test_report.py screenshots the HTML report).
+browser:
+	test -x /usr/bin/chromium || (apt-get update && apt-get install -y chromium)
+
 demo: $(STAMP)
 	$(BIN)/conplan demo
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/python -m pytest -q
 
 test-fast: $(STAMP)

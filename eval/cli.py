@@ -9,7 +9,7 @@ import importlib
 import sys
 from pathlib import Path
 
-COMMAND_MODULES = ("eval.cli_episode", "eval.cli_scenarios", "eval.cli_convert")
+COMMAND_MODULES = ("eval.cli_episode", "eval.cli_scenarios", "eval.cli_convert", "eval.cli_batch", "eval.cli_train")
 
 
 def build_parser() -> argparse.ArgumentParser:

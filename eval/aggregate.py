@@ -1,0 +1,167 @@
+"""The paper's results table from episode rows: per family, planner and traffic mode, each metric
+computed per seed and then given as the mean and standard deviation across seeds.
+
+Per seed, over the episodes of that seed that ran (status "ok"):
+
+- progress rate (%): 100 x the mean progress;
+- success, collision, outside road, at-fault collision and stuck rates (%): 100 x the share of
+  episodes with it;
+- MDBC (m): the distance driven in all those episodes over the number of collisions (each agent hit
+  counts once per episode); with no collision, the total distance, a lower bound (marked ">=");
+- risk factor: the mean of the episodes' risk factors.
+
+Across seeds: the mean and the sample standard deviation (ddof 1; none with a single seed). A mean
+MDBC is a lower bound when any seed's is. Errors count the episodes with status "error" (all seeds);
+latency p50/p95 (ms) are the medians over episodes of each episode's planning-time p50/p95.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from eval.store import atomic_write_bytes
+
+GROUP_COLUMNS = ("family", "planner", "traffic")
+
+
+@dataclass(frozen=True)
+class TableMetric:
+    """One column of the table: its id (a column of seed_metrics), its header and its decimals."""
+
+    id: str
+    header: str
+    digits: int
+
+
+PAPER_METRICS = (
+    TableMetric("progress_pct", "Progress rate (%)", 1),
+    TableMetric("success_pct", "Success rate (%)", 1),
+    TableMetric("collision_pct", "Collision rate (%)", 1),
+    TableMetric("mdbc_m", "MDBC (m)", 1),
+    TableMetric("outside_road_pct", "Outside road (%)", 1),
+    TableMetric("risk_factor", "Risk factor", 3),
+)
+EXTRA_METRICS = (
+    TableMetric("at_fault_pct", "At-fault collision rate (%)", 1),
+    TableMetric("stuck_pct", "Stuck rate (%)", 1),
+)
+METRICS = PAPER_METRICS + EXTRA_METRICS
+
+
+def ok_rows(rows: pd.DataFrame) -> pd.DataFrame:
+    """The episodes that ran to the end (status "ok")."""
+    return rows[rows["status"] == "ok"]
+
+
+def _share(values: pd.Series) -> float:
+    return float(100.0 * values.astype(float).mean())
+
+
+def seed_metrics(rows: pd.DataFrame) -> pd.DataFrame:
+    """One row per (family, planner, traffic, seed): each table metric over that seed's episodes."""
+    out = []
+    for keys, g in ok_rows(rows).groupby([*GROUP_COLUMNS, "seed"], sort=True):
+        distance = float(g["distance_m"].astype(float).sum())
+        hits = int(g["collisions"].astype(int).sum())
+        out.append(dict(zip((*GROUP_COLUMNS, "seed"), keys, strict=True)) | {
+            "episodes": len(g),
+            "progress_pct": _share(g["progress"]),
+            "success_pct": _share(g["success"]),
+            "collision_pct": _share(g["collision"]),
+            "mdbc_m": distance / hits if hits else distance,
+            "mdbc_lower_bound": hits == 0,
+            "outside_road_pct": _share(g["offroad"]),
+            "risk_factor": float(g["risk_factor"].astype(float).mean()),
+            "at_fault_pct": _share(g["at_fault_collision"]),
+            "stuck_pct": _share(g["stuck"]),
+        })
+    return pd.DataFrame(out)
+
+
+def summary_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """One row per (family, planner, traffic): ``<metric>_mean`` and ``<metric>_std`` over seeds, the
+    MDBC lower-bound flag, episode/seed/error counts and the latency columns."""
+    per_seed = seed_metrics(rows)
+    by_group = dict(iter(per_seed.groupby(list(GROUP_COLUMNS), sort=True))) if len(per_seed) else {}
+    out = []
+    for keys, g in rows.groupby(list(GROUP_COLUMNS), sort=True):
+        row = dict(zip(GROUP_COLUMNS, keys, strict=True))
+        ok = ok_rows(g)
+        s = by_group.get(keys, pd.DataFrame(columns=["mdbc_lower_bound", *(m.id for m in METRICS)]))
+        row |= {"episodes": len(ok), "seeds": int(g["seed"].nunique()), "errors": int((g["status"] != "ok").sum())}
+        for m in METRICS:
+            values = s[m.id].to_numpy(float)
+            row[f"{m.id}_mean"] = float(values.mean()) if len(values) else np.nan
+            row[f"{m.id}_std"] = float(values.std(ddof=1)) if len(values) > 1 else np.nan
+        row["mdbc_lower_bound"] = bool(s["mdbc_lower_bound"].any()) if len(s) else False
+        row["latency_p50_ms"] = float(ok["planner_time_p50_ms"].median()) if len(ok) else np.nan
+        row["latency_p95_ms"] = float(ok["planner_time_p95_ms"].median()) if len(ok) else np.nan
+        out.append(row)
+    return pd.DataFrame(out)
+
+
+def _mean_std(row: pd.Series, metric: TableMetric) -> str:
+    mean, std = row[f"{metric.id}_mean"], row[f"{metric.id}_std"]
+    if pd.isna(mean):
+        return "-"
+    text = f"{mean:.{metric.digits}f}"
+    if metric.id == "mdbc_m" and row["mdbc_lower_bound"]:
+        text = ">=" + text
+    return text if pd.isna(std) else f"{text} ± {std:.{metric.digits}f}"
+
+
+def _ms(value) -> str:
+    return "-" if pd.isna(value) else f"{value:.1f}"
+
+
+MAIN_HEADERS = ("Dataset", "Planner", "Traffic", *(m.header for m in PAPER_METRICS))
+DETAIL_HEADERS = ("Dataset", "Planner", "Traffic", "Episodes", "Seeds", *(m.header for m in EXTRA_METRICS),
+                  "Errors", "Latency p50 (ms)", "Latency p95 (ms)")
+
+
+def table_cells(table: pd.DataFrame) -> tuple[list[list[str]], list[list[str]]]:
+    """The text cells of the two tables (paper layout; details), in MAIN_HEADERS / DETAIL_HEADERS order."""
+    main, detail = [], []
+    for _, row in table.iterrows():
+        ident = [str(row["family"]), str(row["planner"]), str(row["traffic"])]
+        main.append(ident + [_mean_std(row, m) for m in PAPER_METRICS])
+        detail.append(ident + [str(row["episodes"]), str(row["seeds"])] + [_mean_std(row, m) for m in EXTRA_METRICS]
+                      + [str(row["errors"]), _ms(row["latency_p50_ms"]), _ms(row["latency_p95_ms"])])
+    return main, detail
+
+
+def markdown_table(headers, cells) -> str:
+    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join(["---"] * len(headers)) + "|"]
+    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in cells]
+    return "\n".join(lines)
+
+
+def table_markdown(table: pd.DataFrame) -> str:
+    """Both tables as Markdown, with a line saying how they were computed."""
+    main, detail = table_cells(table)
+    return "\n\n".join([
+        "## Closed-loop performance",
+        "Each metric computed per seed, then mean ± sample standard deviation across seeds (the seed "
+        "count is in the second table); MDBC '>=' marks a lower bound (no collision in some seed).",
+        markdown_table(MAIN_HEADERS, main),
+        "## Safety details and cost",
+        markdown_table(DETAIL_HEADERS, detail),
+    ]) + "\n"
+
+
+TABLE_MD = "table.md"
+TABLE_CSV = "table.csv"
+
+
+def write_table(rows: pd.DataFrame, out_dir: str | Path) -> tuple[str, pd.DataFrame]:
+    """DIR/table.md (both tables) and DIR/table.csv (every number of the summary); returns the Markdown
+    and the summary."""
+    table = summary_table(rows)
+    text = table_markdown(table)
+    atomic_write_bytes(Path(out_dir) / TABLE_MD, text.encode())
+    atomic_write_bytes(Path(out_dir) / TABLE_CSV, table.to_csv(index=False).encode())
+    return text, table

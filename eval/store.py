@@ -1,0 +1,253 @@
+"""The results store of a batch: one directory that survives crashes and can be resumed.
+
+Layout of ``DIR``::
+
+    config.json                 the resolved batch configuration and every episode's spec, by key
+    episodes/<key>.json         one row per finished episode, written atomically as it finishes
+    episodes.parquet            all rows, sorted by episode key (consolidated at the end and on read)
+    steps/<key>.parquet         per step: time, ego state, chosen candidate, planning time (--steps)
+    steps/<key>.npz             the agents and the plans that ``render`` draws (--steps)
+
+Every file is written to a temporary name in its directory and renamed into place, so a killed run
+leaves whole files or none; temporary names end in ``.tmp`` and are never read.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from sumo_scenarios.errors import DataError
+
+CONFIG_FILE = "config.json"
+EPISODES_DIR = "episodes"
+RESULTS_FILE = "episodes.parquet"
+STEPS_DIR = "steps"
+KEY_COLUMNS = ("scenario_id", "planner", "traffic", "seed")
+"""The columns that identify an episode; rows are sorted by them."""
+ATTENTION_TOP_K = 2
+"""How many attended agents are kept per plan (render circles the two most attended)."""
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same directory and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _plain(value):
+    """A JSON-ready value: numpy scalars as Python ones, NaN as None."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _arrow_ready(df: pd.DataFrame) -> pd.DataFrame:
+    """Columns of bools with gaps (error rows) as pandas' nullable boolean, which Parquet keeps."""
+    out = df.copy()
+    for col in out.columns:
+        values = out[col].dropna()
+        if out[col].dtype == object and len(values) and values.map(lambda v: isinstance(v, bool)).all():
+            out[col] = out[col].astype("boolean")
+    return out
+
+
+def sort_rows(df: pd.DataFrame) -> pd.DataFrame:
+    """Rows in episode-key order (scenario, planner, traffic, seed), with a fresh index."""
+    if df.empty:
+        return df
+    return df.sort_values(list(KEY_COLUMNS), kind="stable").reset_index(drop=True)
+
+
+@dataclass(frozen=True)
+class EpisodeSteps:
+    """What one episode looked like step by step: the ego, the agents and the plans (S steps, A agents,
+    P plans of up to N candidates of T points; K attended agents per plan).
+
+    Candidate arrays are padded with NaN to the largest N and T of the episode; ``n_candidates`` says
+    how many of each plan are real. ``attention_ids`` holds '' (and ``attention_weights`` NaN) where a
+    plan has fewer attended agents, or no attention at all (rule-based planners).
+    """
+
+    time_s: np.ndarray  # (S,)
+    ego_states: np.ndarray  # (S, 4)
+    ego_size: np.ndarray  # (2,) length, width
+    agent_ids: np.ndarray  # (A,) str
+    agent_states: np.ndarray  # (A, S, 4)
+    agent_valid: np.ndarray  # (A, S)
+    agent_sizes: np.ndarray  # (A, 2)
+    plan_steps: np.ndarray  # (P,)
+    candidates: np.ndarray = field(repr=False)  # (P, N, T, 4)
+    n_candidates: np.ndarray = field(repr=False)  # (P,)
+    rewards: np.ndarray = field(repr=False)  # (P, N)
+    constraints: np.ndarray = field(repr=False)  # (P, N)
+    probabilities: np.ndarray = field(repr=False)  # (P, N)
+    chosen: np.ndarray = field(repr=False)  # (P,)
+    planning_time_ms: np.ndarray = field(repr=False)  # (P,)
+    attention_ids: np.ndarray = field(repr=False)  # (P, K) str
+    attention_weights: np.ndarray = field(repr=False)  # (P, K)
+
+    @staticmethod
+    def from_episode(trace, plans, t0_s: float, plan_times_s) -> EpisodeSteps:
+        """From an episode's EpisodeTrace and Plans (``keep_trace=True``) and the planner's call times."""
+        steps = trace.ego_states.shape[0]
+        n = max((p.candidates.shape[0] for p in plans), default=1)
+        t = max((p.candidates.shape[1] for p in plans), default=1)
+        count = len(plans)
+        candidates = np.full((count, n, t, 4), np.nan, dtype=np.float32)
+        scores = {name: np.full((count, n), np.nan) for name in ("rewards", "constraints", "probabilities")}
+        att_ids = np.full((count, ATTENTION_TOP_K), "", dtype=object)
+        att_w = np.full((count, ATTENTION_TOP_K), np.nan)
+        agents = set(trace.agent_ids)
+        for i, plan in enumerate(plans):
+            m, h = plan.candidates.shape[:2]
+            candidates[i, :m, :h] = plan.candidates
+            for name, arr in scores.items():
+                arr[i, :m] = getattr(plan, name)
+            for j, (agent_id, weight) in enumerate(top_attended_agents(plan, agents)):
+                att_ids[i, j], att_w[i, j] = agent_id, weight
+        return EpisodeSteps(
+            time_s=t0_s + trace.dt_s * np.arange(steps),
+            ego_states=np.asarray(trace.ego_states, float),
+            ego_size=np.asarray(trace.ego_size, float),
+            agent_ids=np.asarray(trace.agent_ids, dtype=str).reshape(-1),
+            agent_states=np.asarray(trace.agent_states, float),
+            agent_valid=np.asarray(trace.agent_valid, bool),
+            agent_sizes=np.asarray(trace.agent_sizes, float).reshape(-1, 2),
+            plan_steps=np.asarray(trace.plan_steps, dtype=np.int64),
+            candidates=candidates,
+            n_candidates=np.array([p.candidates.shape[0] for p in plans], dtype=np.int64),
+            chosen=np.array([p.chosen for p in plans], dtype=np.int64),
+            planning_time_ms=np.asarray(plan_times_s, float) * 1e3,
+            attention_ids=att_ids.astype(str),
+            attention_weights=att_w,
+            **scores,
+        )
+
+    def plan_index(self, step: int) -> int | None:
+        """The plan in force at ``step``: the latest one made at or before it (None before the first)."""
+        i = int(np.searchsorted(self.plan_steps, step, side="right")) - 1
+        return i if i >= 0 else None
+
+    def step_table(self) -> pd.DataFrame:
+        """One row per step: step, time, ego x/y/heading/speed, chosen index and planning time (-1 and
+        NaN at steps without a plan)."""
+        steps = len(self.time_s)
+        chosen = np.full(steps, -1, dtype=np.int64)
+        plan_ms = np.full(steps, np.nan)
+        chosen[self.plan_steps] = self.chosen
+        plan_ms[self.plan_steps] = self.planning_time_ms
+        x, y, heading, speed = self.ego_states.T
+        return pd.DataFrame({"step": np.arange(steps), "time_s": self.time_s, "x_m": x, "y_m": y,
+                             "heading_rad": heading, "speed_mps": speed, "chosen": chosen,
+                             "planning_time_ms": plan_ms})
+
+
+def top_attended_agents(plan, agent_ids: set[str], k: int = ATTENTION_TOP_K) -> list[tuple[str, float]]:
+    """The ``k`` agents (of ``agent_ids``) with the largest attention weight in ``plan``, largest first.
+
+    Map polylines and the ego are not agents here; a plan without attention gives an empty list.
+    """
+    if plan.attention is None or plan.attention_ids is None:
+        return []
+    pairs = [(str(i), float(w)) for i, w in zip(plan.attention_ids, np.asarray(plan.attention), strict=True)
+             if str(i) in agent_ids]
+    return sorted(pairs, key=lambda p: (-p[1], p[0]))[:k]
+
+
+class ResultsStore:
+    """Reads and writes one results directory (see the module docstring for its layout)."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        self.episodes_dir = self.root / EPISODES_DIR
+        self.steps_dir = self.root / STEPS_DIR
+        self.results_path = self.root / RESULTS_FILE
+        self.config_path = self.root / CONFIG_FILE
+
+    def write_config(self, config: dict) -> Path:
+        return atomic_write_bytes(self.config_path, json.dumps(config, indent=1, default=_plain).encode())
+
+    def read_config(self) -> dict:
+        if not self.config_path.is_file():
+            return {}
+        try:
+            return json.loads(self.config_path.read_text())
+        except json.JSONDecodeError as exc:
+            raise DataError(self.config_path, None, "valid JSON", str(exc)) from exc
+
+    def write_episode(self, row: dict) -> Path:
+        """One finished episode's row, as DIR/episodes/<key>.json."""
+        data = json.dumps({k: _plain(v) for k, v in row.items()}, default=_plain).encode()
+        return atomic_write_bytes(self.episodes_dir / f"{row['key']}.json", data)
+
+    def episode_rows(self) -> list[dict]:
+        """The rows of every finished episode (temporary files of unfinished writes are skipped)."""
+        rows = []
+        for path in sorted(self.episodes_dir.glob("*.json")):
+            try:
+                rows.append(json.loads(path.read_text()))
+            except json.JSONDecodeError as exc:
+                raise DataError(path, None, "an episode row as JSON", str(exc)) from exc
+        return rows
+
+    def finished(self) -> dict[str, str]:
+        """Key -> status ("ok" or "error") of every finished episode."""
+        return {row["key"]: row["status"] for row in self.episode_rows()}
+
+    def consolidate(self) -> pd.DataFrame:
+        """Gather the episode files into DIR/episodes.parquet (sorted by key) and return the rows."""
+        df = sort_rows(pd.DataFrame(self.episode_rows()))
+        if not df.empty:
+            buf = _arrow_ready(df).to_parquet(index=False)
+            atomic_write_bytes(self.results_path, buf)
+        return df
+
+    def load(self) -> pd.DataFrame:
+        """All rows: from the episode files when there are any (consolidating them), else the Parquet."""
+        if any(self.episodes_dir.glob("*.json")):
+            return self.consolidate()
+        if self.results_path.is_file():
+            return sort_rows(pd.read_parquet(self.results_path))
+        raise DataError(self.root, None, f"a results directory ({EPISODES_DIR}/ or {RESULTS_FILE}) written by "
+                                         "`conplan eval`", "no results")
+
+    def write_steps(self, key: str, steps: EpisodeSteps) -> None:
+        """DIR/steps/<key>.parquet (per-step table) and DIR/steps/<key>.npz (agents and plans)."""
+        buf = io.BytesIO()
+        arrays = {name: getattr(steps, name) for name in EpisodeSteps.__dataclass_fields__}
+        np.savez_compressed(buf, **arrays)
+        atomic_write_bytes(self.steps_dir / f"{key}.npz", buf.getvalue())
+        atomic_write_bytes(self.steps_dir / f"{key}.parquet", steps.step_table().to_parquet(index=False))
+
+    def has_steps(self, key: str) -> bool:
+        return (self.steps_dir / f"{key}.npz").is_file()
+
+    def read_steps(self, key: str) -> EpisodeSteps:
+        path = self.steps_dir / f"{key}.npz"
+        if not path.is_file():
+            raise DataError(path, None, "the steps of an episode run with --steps", "no such file")
+        with np.load(path, allow_pickle=False) as data:
+            missing = [n for n in EpisodeSteps.__dataclass_fields__ if n not in data.files]
+            if missing:
+                raise DataError(path, missing[0], "an array of the episode's steps", "missing")
+            return EpisodeSteps(**{n: data[n] for n in EpisodeSteps.__dataclass_fields__})
