@@ -29,7 +29,10 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not sumo and not slow"
 
 bench: $(STAMP)
-	$(BIN)/python bench/bridge_overhead.py
+	$(BIN)/python bench/bridge_overhead.py; a=$$?; \
+	$(BIN)/python bench/planner_latency.py; b=$$?; \
+	$(BIN)/python bench/batch_scaling.py; c=$$?; \
+	test $$a -eq 0 -a $$b -eq 0 -a $$c -eq 0
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

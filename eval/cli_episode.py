@@ -1,4 +1,4 @@
-"""`conplan run` (one episode) and `conplan demo` (the planners compared on the bundled scenarios)."""
+"""`conplan run` (one episode) and `conplan demo` (the planners evaluated on the bundled scenarios)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 DEMO_PLANNERS = ("expert", "constant-velocity", "idm", "pdm")
+DEMO_SELECTION = "ind:test:10,trafficjams:test:10"
 TRAFFIC_MODES = ("replay", "reactive")
 
 
@@ -33,43 +34,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from bridge.episode import EpisodeConfig, run_episode
-    from eval.table import format_rows
-    from planner.registry import make_planner
-    from sumo_scenarios.catalog import select_scenarios
+    from eval.batch import parse_checkpoints
+    from eval.report import run_demo
     from sumo_scenarios.families import build_families
 
-    build_families(["tiny"], cache=args.cache)
-    pairs = select_scenarios(args.scenarios, cache=args.cache)
-    rows = []
-    for planner_name in DEMO_PLANNERS:
-        for traffic in TRAFFIC_MODES:
-            for recording, scenario in pairs:
-                planner = make_planner(planner_name)
-                result = run_episode(recording, scenario, planner, EpisodeConfig(traffic=traffic, seed=args.seed))
-                rows.append(result.row())
-    print(format_rows(_demo_summary(rows)))
+    families = sorted({item.split(":")[0] for item in args.scenarios.split(",")})
+    build_families(families, cache=args.cache)
+    planners = list(DEMO_PLANNERS) + [f"learned:{name}" for name in args.learned]
+    run_demo(args.scenarios, planners, args.out, cache=args.cache, workers=args.workers,
+             checkpoints=parse_checkpoints(args.checkpoint))
     return 0
-
-
-def _demo_summary(rows: list[dict]) -> list[dict]:
-    """Per planner and traffic mode: the episode count and the mean of each headline metric."""
-    import pandas as pd
-
-    df = pd.DataFrame(rows)
-    grouped = df.groupby(["planner", "traffic"], sort=False)
-    out = grouped.agg(
-        episodes=("scenario_id", "size"),
-        progress=("progress", "mean"),
-        success_pct=("success", lambda s: 100 * s.mean()),
-        collision_pct=("collision", lambda s: 100 * s.mean()),
-        at_fault_pct=("at_fault_collision", lambda s: 100 * s.mean()),
-        offroad_pct=("offroad", lambda s: 100 * s.mean()),
-        stuck_pct=("stuck", lambda s: 100 * s.mean()),
-        risk_factor=("risk_factor", "mean"),
-        plan_ms_p50=("planner_time_p50_ms", "median"),
-    ).reset_index()
-    return out.to_dict("records")
 
 
 def register(sub) -> None:
@@ -84,7 +58,10 @@ def register(sub) -> None:
     run.add_argument("--json", type=Path, default=None, help="also write the metrics as JSON")
     run.set_defaults(func=_cmd_run)
 
-    demo = sub.add_parser("demo", help="build the bundled scenarios and compare the planners on them")
-    demo.add_argument("--scenarios", default="tiny", help="selection, e.g. tiny or ind:test:20")
-    demo.add_argument("--seed", type=int, default=0)
+    demo = sub.add_parser("demo", help="build the bundled scenarios, evaluate the planners on them, print the table, write the report")
+    demo.add_argument("--scenarios", default=DEMO_SELECTION, help=f"selection (default {DEMO_SELECTION})")
+    demo.add_argument("--out", type=Path, default=Path("runs/demo"), help="results and report directory")
+    demo.add_argument("--workers", type=int, default=2)
+    demo.add_argument("--learned", nargs="*", default=[], help="names of learned planners given by --checkpoint")
+    demo.add_argument("--checkpoint", action="append", default=[], help="NAME=PATH of a learned planner")
     demo.set_defaults(func=_cmd_demo)

@@ -197,14 +197,14 @@ def write_report(results_dir: str | Path, out_dir: str | Path | None = None,
 
 
 def run_demo(selection: str, planners: str | Sequence[str], out_dir: str | Path, cache: str | Path | None = None,
-             workers: int = 2) -> Path:
+             workers: int = 2, checkpoints: dict[str, str] | None = None) -> Path:
     """Evaluate ``planners`` on ``selection`` under replay and reactive traffic (seed 0), print the table
     and write the report; returns the HTML report's path. Episodes already in ``out_dir`` are kept
     (the batch resumes), so a second call only writes the report again."""
     from eval.batch import BatchConfig, RunOptions, parse_planners, run_batch
 
     text = planners if isinstance(planners, str) else ",".join(planners)
-    config = BatchConfig(scenarios=selection, planners=parse_planners(text),
+    config = BatchConfig(scenarios=selection, planners=parse_planners(text, checkpoints or {}),
                          cache=str(cache) if cache is not None else None)
     backend = "process" if workers > 1 else "sequential"
     rows = run_batch(config, out_dir, RunOptions(backend=backend, workers=workers, resume=True))
