@@ -39,6 +39,9 @@ class ExtractConfig:
     min_travel_m: float = 10.0  # a parked or queued car is no ego: nothing to plan
     neighbour_radius_m: float = 30.0  # an ego alone on the map tests nothing about interaction
     max_per_agent: int = 3
+    route_beyond_s: float = 10.0
+    """The route follows the ego's logged path this long past ``end_s`` (where the log goes on), so that
+    a planner near the end of the episode still knows where the road leads."""
 
     def __post_init__(self):
         for name in ("history_s", "horizon_s", "episode_s", "stride_s"):
@@ -50,6 +53,8 @@ class ExtractConfig:
         if self.min_travel_m < 0 or not self.neighbour_radius_m > 0:
             raise DataError(None, "min_travel_m/neighbour_radius_m", "a non-negative travel and a positive radius",
                             f"{self.min_travel_m}, {self.neighbour_radius_m}")
+        if self.route_beyond_s < 0:
+            raise DataError(None, "route_beyond_s", "a duration of at least 0 s", repr(self.route_beyond_s))
         if self.max_per_agent < 1:
             raise DataError(None, "max_per_agent", "at least 1", repr(self.max_per_agent))
 
@@ -94,7 +99,8 @@ def extract_scenarios(
     the ego moves at least ``min_travel_m`` (straight line from start to end), some other agent comes
     within ``neighbour_radius_m`` during the episode, the ego's box overlaps no other box at
     ``start_s``, and its logged path from ``start_s - history_s`` to ``end_s`` map-matches to a
-    connected lane sequence (the route). The goal is the ego's logged pose at ``end_s``. Windows start
+    connected lane sequence (the route, which goes on along the logged path ``route_beyond_s`` past
+    ``end_s`` where the track does). The goal is the ego's logged pose at ``end_s``. Windows start
     ``history_s`` after the track starts and repeat every ``stride_s``; at most ``max_per_agent`` per ego.
     """
     if split not in SPLITS:
@@ -123,8 +129,9 @@ def extract_scenarios(
         for a, b in _segments(tf):
             start = a + history_n
             while start + episode_n <= b and found < config.max_per_agent:
-                sc = _window(data, str(ego_id), tf, tb, start, history_n, episode_n, roadmap, recording_id,
-                             split, config)
+                route_end = min(b, start + episode_n + round(config.route_beyond_s / dt))
+                sc = _window(data, str(ego_id), tf, tb, start, history_n, episode_n, route_end, roadmap,
+                             recording_id, split, config)
                 if sc is not None:
                     scenarios.append(sc)
                     found += 1
@@ -133,7 +140,7 @@ def extract_scenarios(
 
 
 def _window(data: _Frames, ego_id: str, tf: np.ndarray, tb: np.ndarray, start: int, history_n: int,
-            episode_n: int, roadmap: RoadMap, recording_id: str, split: str,
+            episode_n: int, route_end: int, roadmap: RoadMap, recording_id: str, split: str,
             config: ExtractConfig) -> Scenario | None:
     """The scenario of the ego window starting at track index ``start``, or None if a condition fails."""
     end = start + episode_n
@@ -149,7 +156,7 @@ def _window(data: _Frames, ego_id: str, tf: np.ndarray, tb: np.ndarray, start: i
     at_start = others & (data.frame[rows] == tf[start])
     if boxes_overlap(ego[0], data.boxes[rows][at_start]).any():
         return None
-    path = tb[start - history_n:end + 1]
+    path = tb[start - history_n:route_end + 1]
     lanes = match_lanes(roadmap, path[:, :2], path[:, 2])
     if not lanes:
         return None

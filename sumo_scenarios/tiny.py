@@ -20,7 +20,7 @@ from sumo_scenarios.extract import ExtractConfig, extract_scenarios
 from sumo_scenarios.netbuild import build_plain_net
 from sumo_scenarios.record import record_log
 from sumo_scenarios.recording import Recording, RecordingMeta, Scenario, write_recording
-from sumo_scenarios.roadmap import load_roadmap
+from sumo_scenarios.roadmap import RoadMap, load_roadmap
 
 FAMILY = "tiny"
 RECORDING_ID = "tiny-cross"
@@ -95,12 +95,14 @@ EXTRACT = ExtractConfig(max_per_agent=1)
 """One scenario per vehicle: tiny is for quick tests and demos, not for coverage."""
 
 
-def enters_junction(scenario: Scenario) -> bool:
-    """Whether the ego's route reaches an internal (junction) lane: SUMO names those ':<node>_...'.
+def enters_junction(scenario: Scenario, roadmap: RoadMap) -> bool:
+    """Whether the ego's goal (its pose at the end of the episode) is in or past the junction: on an
+    internal lane (SUMO names those ':<node>_...') or an edge out of it (``C2X``).
 
     Tiny keeps only these; a window that ends in the queue before the stop line tests little.
     """
-    return any(lane.startswith(":") for lane in scenario.route_lanes)
+    x, y = scenario.goal_xy
+    return any(lane.internal or lane.edge_id.startswith("C2") for lane in roadmap.lanes_near(x, y, 2.0))
 
 
 def build_tiny_net(out_dir: str | Path) -> Path:
@@ -144,6 +146,7 @@ def build_tiny(cache_root: str | Path) -> list[Recording]:
             frame_rate_hz=1.0 / STEP_S, map_file=NET_FILE, licence="CC0 (generated)", split="test",
             notes=f"4-arm priority intersection, {len(SCHEDULE)} vehicles (cars, trucks, buses) in every direction",
         )
-        scenarios = [sc for sc in extract_scenarios(log, load_roadmap(net), RECORDING_ID, meta.split, EXTRACT)
-                     if enters_junction(sc)]
+        roadmap = load_roadmap(net)
+        scenarios = [sc for sc in extract_scenarios(log, roadmap, RECORDING_ID, meta.split, EXTRACT)
+                     if enters_junction(sc, roadmap)]
         return [write_recording(Path(cache_root) / FAMILY / RECORDING_ID, meta, log, net, scenarios)]

@@ -130,6 +130,7 @@ def path_window(route: Polyline, s_from_m: float, s_to_m: float) -> PathWindow:
     width = max(1, round(CURVATURE_SMOOTHING_M / PATH_SPACING_M))
     curvature = np.convolve(np.gradient(heading, s), np.full(width, 1.0 / width), mode="same")
     limit = route.speed_limit(np.clip(s, 0.0, route.length_m))
+    limit[s > route.length_m] = 0.0  # the known road ends with the route: stop there, do not guess on
     limit = np.minimum(limit, np.sqrt(CURVE_LAT_ACCEL_MPS2 / np.maximum(np.abs(curvature), 1e-9)))
     # Highest speed from which every later limit is reachable at the preview deceleration:
     # v(s)^2 = min over s' >= s of (limit(s')^2 + 2 b (s' - s)), a reversed running minimum.

@@ -42,10 +42,10 @@ def _netconvert(folder, name: str, nodes: str, edges: str):
 
 @pytest.fixture(scope="module")
 def two_lane(tmp_path_factory):
-    """A straight 300 m road east with two lanes 3.5 m wide: E0_0 (right) at y=-5.25, E0_1 at y=-1.75."""
+    """A straight 600 m road east with two lanes 3.5 m wide: E0_0 (right) at y=-5.25, E0_1 at y=-1.75."""
     net = _netconvert(
         tmp_path_factory.mktemp("two_lane"), "road",
-        '<node id="A" x="0" y="0"/><node id="B" x="300" y="0"/>',
+        '<node id="A" x="0" y="0"/><node id="B" x="600" y="0"/>',
         f'<edge id="E0" from="A" to="B" numLanes="2" width="3.5" speed="{SPEED_LIMIT}"/>',
     )
     return net, load_roadmap(net)
@@ -222,6 +222,15 @@ def test_idm_keeps_going_at_about_the_limit_on_a_free_road(two_lane):
     assert egos[:, 3].max() <= SPEED_LIMIT + 1e-6
     assert egos[-1, 3] > SPEED_LIMIT - 1.0
     np.testing.assert_allclose(egos[:, 1], y, atol=0.05)
+
+
+@pytest.mark.sumo
+def test_idm_stops_where_its_route_ends(one_lane):
+    roadmap = one_lane
+    y = _lane_y(roadmap, "E0_0")
+    _, egos = _drive(IDMPlanner(), roadmap, ("E0_0",), [200.0, y, 0.0, 10.0], [], seconds=20.0)
+    assert egos[-1, 3] < 0.1  # stopped
+    assert egos[:, 0].max() <= 300.0 + EGO_SIZE[0] / 2  # at the end of the road (centre within half a car)
 
 
 @pytest.mark.sumo

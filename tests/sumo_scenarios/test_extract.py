@@ -155,3 +155,17 @@ def test_overlapping_pairs_finds_exactly_the_touching_frames():
     assert pairs["frame"].tolist() == [13, 14, 15, 16, 17]
     assert set(zip(pairs.agent_a, pairs.agent_b, strict=True)) == {("a", "b")}
     assert overlapping_pairs(log_of(a, b.assign(y=EAST_Y + 5.0))).empty
+
+
+@pytest.mark.sumo  # the road is built with netconvert
+def test_the_route_goes_on_past_the_end_of_the_episode(tmp_path):
+    nodes = [{"id": "A", "x": 0, "y": 0}, {"id": "M", "x": 100, "y": 0}, {"id": "B", "x": 200, "y": 0}]
+    edges = [{"id": "AM", "from": "A", "to": "M"}, {"id": "MB", "from": "M", "to": "B"}]
+    roadmap = load_roadmap(build_plain_net(nodes, edges, tmp_path / "two.net.xml"))
+    # The episode (1 s to 9 s) ends at x = 82 m on AM; the track goes on to x = 170 m on MB.
+    log = log_of(track("ego", 10, 8.0, 0, 200), track("other", 30, 8.0, 0, 200))
+    def first_route(beyond_s):
+        config = ExtractConfig(max_per_agent=1, route_beyond_s=beyond_s)
+        return next(s for s in extract_scenarios(log, roadmap, "rec", "train", config) if s.ego_id == "ego").route_lanes
+    assert first_route(0.0) == ("AM_0",)
+    assert first_route(10.0)[0] == "AM_0" and first_route(10.0)[-1] == "MB_0"

@@ -59,7 +59,7 @@ def test_sizes_come_from_the_vtypes_and_boxes_stay_on_the_road(tiny_recording):
 def test_scenarios(tiny_recording):
     rec = tiny_recording
     assert (rec.meta.id, rec.meta.family, rec.meta.split, rec.meta.traffic) == ("tiny-cross", "tiny", "test", "generated")
-    assert 5 <= len(rec.scenarios) <= 15
+    assert 5 <= len(rec.scenarios) <= 23  # at most one per vehicle
     rm = rec.roadmap
     for sc in rec.scenarios:
         assert sc.id == f"tiny-cross/{sc.ego_id}@{sc.start_s:.1f}" and sc.split == "test"
