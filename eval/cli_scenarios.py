@@ -9,12 +9,20 @@ from pathlib import Path
 def _cmd_scenarios_list(args: argparse.Namespace) -> int:
     from eval.table import format_rows
     from sumo_scenarios.catalog import cache_dir, summary
+    from sumo_scenarios.recording import SPLITS
 
     rows = summary(cache=args.cache)
     if not rows:
         print(f"no scenarios in {args.cache or cache_dir()}; build the bundled ones with: conplan scenarios build")
         return 0
     print(format_rows(rows))
+    totals: dict[str, dict[str, int]] = {}
+    for row in rows:
+        splits = totals.setdefault(row["family"], {split: 0 for split in SPLITS})
+        splits[row["split"]] += row["scenarios"]
+    print("\nscenarios per family and split:")
+    for family, splits in totals.items():
+        print(f"{family} " + ", ".join(f"{split} {n}" for split, n in splits.items()))
     return 0
 
 

@@ -23,6 +23,7 @@ from sumo_scenarios.convert.levelx import kinds_of, read_levelx
 from sumo_scenarios.convert.output import ConversionResult, resolve_split, write_converted
 from sumo_scenarios.convert.samples import samples_to_log
 from sumo_scenarios.errors import DataError
+from sumo_scenarios.extract import ExtractConfig
 from sumo_scenarios.recording import RecordingMeta
 
 RECORDING_META = {"id": "int", "frameRate": "float", "locationId": "int", "speedLimit": "float",
@@ -91,10 +92,16 @@ def convert_highd(
     traffic: str = "recorded",
     notes: str = "",
     step_s: float = 0.1,
+    source: str | None = None,
     licence: str = LICENCE,
+    extract_config: ExtractConfig | None = None,
 ) -> ConversionResult:
     """Convert highD recording ``recording`` (the file prefix, e.g. ``data/01``) into the recording
-    directory ``out_dir`` (its name is the recording id), with a net built from its lane markings."""
+    directory ``out_dir`` (its name is the recording id), with a net built from its lane markings.
+
+    ``source`` overrides "highD", ``traffic="generated"`` and ``notes`` describe files written in the
+    highD format by a generator; ``extract_config`` says how scenarios are cut (default ExtractConfig()).
+    """
     out_dir = Path(out_dir)
     rec = read_levelx(recording, RECORDING_META, TRACKS_META, TRACKS, "id")
     meta_path = rec.files.recording_meta
@@ -145,7 +152,7 @@ def convert_highd(
     limit = float(rec.meta["speedLimit"])
     recording_id = out_dir.name
     meta = RecordingMeta(
-        id=recording_id, family=family, source="highD", traffic=traffic, frame_rate_hz=1.0 / step_s,
+        id=recording_id, family=family, source=source or "highD", traffic=traffic, frame_rate_hz=1.0 / step_s,
         map_file="", licence=licence, split=resolve_split(recording_id, split), notes=notes,
     )
     report_notes = (f"highD recording {rec.meta['id']} at location {rec.meta['locationId']}: "
@@ -153,4 +160,5 @@ def convert_highd(
                     f"{rate_hz:g} Hz resampled to {step_s:g} s",)
     with tempfile.TemporaryDirectory(prefix="conplan-highd-map-") as tmp:
         net = highway_net(upper, lower, x_range, limit if limit > 0 else DEFAULT_SPEED_MPS, Path(tmp) / "map.net.xml")
-        return write_converted(out_dir, meta, log, net, source_file=rec.files.tracks, notes=report_notes)
+        return write_converted(out_dir, meta, log, net, source_file=rec.files.tracks, notes=report_notes,
+                               extract_config=extract_config)

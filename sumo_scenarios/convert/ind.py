@@ -163,7 +163,9 @@ def prepare_map(map_path: str | Path, out_net: Path, *, origin_latlon: tuple[flo
         return net, centreline_agreement(load_roadmap(net), [ll.centre for ll in lmap.lanelets]), notes
     if name.endswith(".xodr"):
         parse_user_xml(map_path, "OpenDRIVE map (.xodr)", "OpenDRIVE")
-        return run_netconvert(["--opendrive-files", str(map_path)], out_net), None, ()
+        # Without --no-turnarounds netconvert adds a U-turn loop at every dead end of the arms: lanes
+        # the real road does not have, which clutter the map the planner sees.
+        return run_netconvert(["--opendrive-files", str(map_path), "--no-turnarounds"], out_net), None, ()
     if name.endswith(".net.xml"):
         parse_user_xml(map_path, "SUMO net (.net.xml)", "net")
         return map_path, None, ()

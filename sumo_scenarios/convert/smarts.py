@@ -6,12 +6,15 @@ generator moves NGSIM's front-bumper positions back by half a length), positions
 centre, in metres, in the net's frame; ``heading_rad`` is 0 = north, counter-clockwise, so that
 conplan's heading (0 = east) is ``heading_rad + pi/2``; ``sim_time`` in seconds. Vehicle ``type`` codes
 as SMARTS decodes them: 1 motorcycle, 2 car, 3 truck, 4 pedestrian (or bicycle, which SMARTS does not
-tell apart). Time 0 of the log is the history's first ``sim_time``.
+tell apart). Time 0 of the log is the history's first ``sim_time`` (of the vehicles converted, when
+only some are).
 """
 
 from __future__ import annotations
 
 import sqlite3
+from collections.abc import Collection
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -65,21 +68,22 @@ def read_history(shf_path: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     return vehicles, trajectory
 
 
-def convert_smarts(
-    shf_path: str | Path,
-    net_path: str | Path,
-    out_dir: str | Path,
-    *,
-    split: str | None = None,
-    family: str = "ngsim",
-    traffic: str = "recorded",
-    notes: str = "",
-    step_s: float = 0.1,
-    licence: str = LICENCE,
-) -> ConversionResult:
-    """Convert a SMARTS traffic history on the SUMO net ``net_path`` (in the history's frame) into the
-    recording directory ``out_dir`` (its name is the recording id)."""
-    out_dir = Path(out_dir)
+@dataclass(frozen=True)
+class HistoryLog:
+    """A SMARTS history as a conplan log, with the counts the conversion report gives."""
+
+    log: pd.DataFrame
+    vehicles: int  # in the log
+    history_vehicles: int  # in the file
+    samples: int  # Trajectory rows of the vehicles in the log
+    filled_sizes: int  # pedestrians given a typical size
+
+
+def history_log(shf_path: str | Path, *, step_s: float = 0.1,
+                vehicle_ids: Collection[int] | None = None) -> HistoryLog:
+    """The checked SMARTS history ``shf_path`` resampled to a log at ``step_s``; with ``vehicle_ids``,
+    of those vehicles only (each must be in the file). Time 0 is the first ``sim_time`` of the
+    vehicles kept."""
     path = Path(shf_path)
     vehicles, traj = read_history(path)
     dup = first_duplicate(vehicles, ["id"])
@@ -90,12 +94,7 @@ def convert_smarts(
         i = int(np.flatnonzero(unknown)[0])
         raise DataError(path, "Vehicle.type", "1 (motorcycle), 2 (car), 3 (truck) or 4 (pedestrian)",
                         f"{vehicles['type'].iloc[i]} in row {i + 1}")
-    kinds = vehicles["type"].map(TYPE_KIND)
-    lengths, widths, filled = fill_sizes(kinds, vehicles["length"], vehicles["width"], str(path),
-                                         lambda i: f"row {i + 1} of table Vehicle")
-    per_vehicle = pd.DataFrame({"kind": kinds.to_numpy(), "length": lengths, "width": widths},
-                               index=vehicles["id"].to_numpy())
-    missing = ~traj["vehicle_id"].isin(per_vehicle.index).to_numpy()
+    missing = ~traj["vehicle_id"].isin(vehicles["id"]).to_numpy()
     if missing.any():
         i = int(np.flatnonzero(missing)[0])
         raise DataError(path, "Trajectory.vehicle_id", "a vehicle of table Vehicle",
@@ -104,6 +103,20 @@ def convert_smarts(
     if dup is not None:
         raise DataError(path, "Trajectory.sim_time", "one row per vehicle and time",
                         f"vehicle {traj['vehicle_id'].iloc[dup]} again in row {dup + 1}")
+    history_vehicles = len(vehicles)
+    if vehicle_ids is not None:
+        wanted = sorted({int(v) for v in vehicle_ids})
+        absent = sorted(set(wanted) - set(vehicles["id"].tolist()))
+        if not wanted or absent:
+            raise DataError(path, "Vehicle.id", "vehicle ids to keep that the history holds",
+                            f"{absent[:5]} not in it" if absent else "no id")
+        vehicles = vehicles[vehicles["id"].isin(wanted)].reset_index(drop=True)
+        traj = traj[traj["vehicle_id"].isin(wanted)].reset_index(drop=True)
+    kinds = vehicles["type"].map(TYPE_KIND)
+    lengths, widths, filled = fill_sizes(kinds, vehicles["length"], vehicles["width"], str(path),
+                                         lambda i: f"row {i + 1} of table Vehicle")
+    per_vehicle = pd.DataFrame({"kind": kinds.to_numpy(), "length": lengths, "width": widths},
+                               index=vehicles["id"].to_numpy())
     static = per_vehicle.loc[traj["vehicle_id"].to_numpy()]
     samples = pd.DataFrame({
         "agent_id": traj["vehicle_id"].astype(str).to_numpy(),
@@ -116,18 +129,42 @@ def convert_smarts(
         "heading": traj["heading_rad"].to_numpy() + HEADING_OFFSET_RAD,
         "speed": traj["speed"].to_numpy(),
     })
+    log = samples_to_log(samples, source_period(samples), step_s)
+    return HistoryLog(log, len(vehicles), history_vehicles, len(traj), filled)
+
+
+def convert_smarts(
+    shf_path: str | Path,
+    net_path: str | Path,
+    out_dir: str | Path,
+    *,
+    split: str | None = None,
+    family: str = "ngsim",
+    traffic: str = "recorded",
+    notes: str = "",
+    step_s: float = 0.1,
+    licence: str = LICENCE,
+    vehicle_ids: Collection[int] | None = None,
+) -> ConversionResult:
+    """Convert a SMARTS traffic history on the SUMO net ``net_path`` (in the history's frame) into the
+    recording directory ``out_dir`` (its name is the recording id); with ``vehicle_ids``, only those
+    vehicles of the history."""
+    out_dir = Path(out_dir)
+    path = Path(shf_path)
+    history = history_log(path, step_s=step_s, vehicle_ids=vehicle_ids)
     net_path = require_file(net_path, "SUMO net (.net.xml)")
     parse_user_xml(net_path, "SUMO net (.net.xml)", "net")
-    log = samples_to_log(samples, source_period(samples), step_s)
     recording_id = out_dir.name
     meta = RecordingMeta(
         id=recording_id, family=family, source="SMARTS", traffic=traffic, frame_rate_hz=1.0 / step_s,
         map_file="", licence=licence, split=resolve_split(recording_id, split), notes=notes,
     )
-    report_notes = (f"SMARTS history {path.name}: {len(vehicles)} vehicles, {len(traj)} samples",)
-    if filled:
-        report_notes += (f"typical sizes given to {filled} pedestrians without a size",)
-    return write_converted(out_dir, meta, log, net_path, source_file=path, notes=report_notes)
+    kept = (f"{history.vehicles} of its {history.history_vehicles} vehicles" if vehicle_ids is not None
+            else f"{history.vehicles} vehicles")
+    report_notes = (f"SMARTS history {path.name}: {kept}, {history.samples} samples",)
+    if history.filled_sizes:
+        report_notes += (f"typical sizes given to {history.filled_sizes} pedestrians without a size",)
+    return write_converted(out_dir, meta, history.log, net_path, source_file=path, notes=report_notes)
 
 
 def source_period(samples: pd.DataFrame) -> float:

@@ -30,9 +30,11 @@ def test_run_prints_the_metrics_and_writes_json(tiny_cache, tiny_recording, tmp_
     assert "<fcd-export" in (tmp_path / "fcd.xml").read_text()[:2000]
 
 
-def test_scenarios_list_shows_the_tiny_family(tiny_cache, capsys):
+def test_scenarios_list_shows_the_tiny_family(tiny_cache, tiny_recording, capsys):
     assert main(["--cache", str(tiny_cache), "scenarios", "list"]) == 0
-    assert "tiny-cross" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "tiny-cross" in out
+    assert f"tiny train 0, val 0, test {len(tiny_recording.scenarios)}" in out
 
 
 def test_scenarios_check_exits_non_zero_on_a_broken_recording(tiny_recording, tmp_path, capsys):

@@ -1,6 +1,7 @@
 """The trafficjams family: the simulated road is the road the highD converter rebuilds, the jams are
-generated and labelled so, stop-and-go shows, the NGSIM recording is test-only and recorded, the
-build is deterministic, and (slow) the full build's counts and stop-and-go share."""
+generated and labelled so, stop-and-go shows within a scenario, the NGSIM layers are test-only,
+recorded and free of overlaps, the build is deterministic, and (slow) the full build's counts,
+drivable-area shares and within-scenario stop-and-go share."""
 
 import json
 import xml.etree.ElementTree as ET
@@ -11,6 +12,8 @@ import pytest
 
 from sumo_scenarios.errors import DataError
 from sumo_scenarios.families_trafficjams import (
+    JAM_EXTRACT,
+    JAM_SOURCE,
     LOWER_MARKINGS_M,
     SECTION_M,
     SPEED_LIMIT_MPS,
@@ -20,6 +23,7 @@ from sumo_scenarios.families_trafficjams import (
     build_highway_net,
     build_jams,
     build_ngsim,
+    ngsim_layers,
     simulate,
     stop_and_go,
     stop_and_go_shares,
@@ -28,7 +32,9 @@ from sumo_scenarios.families_trafficjams import (
 )
 
 MIN_TRAIN, MIN_TEST = 200, 40
-MIN_STOP_AND_GO_ON_TRACK = 0.15
+MIN_STOP_AND_GO = 0.15
+"""Of the generated scenarios, the share whose ego stops and goes again within its episode."""
+MIN_GENERATED_INSIDE, MIN_RECORDED_INSIDE = 1.0, 0.99
 
 
 @pytest.fixture(scope="module")
@@ -88,34 +94,88 @@ def test_the_same_seed_gives_the_same_log(highway, tmp_path):
 
 @pytest.fixture(scope="module")
 def short_jam(tmp_path_factory):
-    """One short generated recording: enough warm-up for the queue to reach the stretch."""
-    return build_jams(tmp_path_factory.mktemp("jam"), JamConfig(recordings=1, duration_s=30.0, warmup_s=150.0,
+    """One short generated recording: enough warm-up for the queue to reach the stretch, and enough
+    recording for tracks that hold a whole episode."""
+    return build_jams(tmp_path_factory.mktemp("jam"), JamConfig(recordings=1, duration_s=40.0, warmup_s=150.0,
                                                                 include_ngsim=False))[0]
 
 
 @pytest.mark.sumo
 def test_a_short_jam_is_generated_highd_traffic_that_stops_and_goes(short_jam, tmp_path):
     meta = short_jam.meta
-    assert (meta.family, meta.traffic, meta.split, meta.source) == ("trafficjams", "generated", "test", "highD")
-    assert "GENERATED" in meta.notes
+    assert (meta.family, meta.traffic, meta.split, meta.source) == ("trafficjams", "generated", "test", JAM_SOURCE)
+    assert "GENERATED" in meta.notes and meta.source.startswith("SUMO-generated")
     quality = json.loads((short_jam.root / "quality.json").read_text())
     assert quality["inside_share"] >= 0.99 and quality["vehicle_overlapping_pairs"] == 0
     log = short_jam.log
     lower = log[np.cos(log["heading"]) > 0]
     assert (lower["speed"] < 2.0).any() and (lower["speed"] > 8.0).any()  # the waves reach the stretch
     assert {"car", "truck"} <= set(log["kind"])
+    assert short_jam.scenarios
+    for sc in short_jam.scenarios:  # the family's long episodes, not the default 8 s
+        assert sc.end_s - sc.start_s == pytest.approx(JAM_EXTRACT.episode_s)
     shares = stop_and_go_shares(short_jam)
-    assert shares["stop"] > 0 and shares["stop_and_go_on_track"] <= shares["stop"]
+    assert shares["stop"] > 0 and shares["stop_and_go"] <= shares["stop"]
     png = time_space_figure(log, tmp_path / "ts.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_the_stop_and_go_share_counts_only_the_episode(tmp_path):
+    """An ego that stops in its history, or goes again only after its episode, does not count."""
+    from types import SimpleNamespace
+
+    t = np.round(np.arange(0.0, 30.0, 0.1), 6)
+    speeds = {
+        "in": np.interp(t, [0, 3, 5, 9, 30], [10, 10, 0, 12, 12]),  # stops at 5 s, above 8 m/s by 8 s
+        "late": np.interp(t, [0, 3, 5, 20, 30], [10, 10, 0, 12, 12]),  # above 8 m/s only after 15 s
+        "history": np.interp(t, [0, 1.5, 3, 30], [0, 0, 12, 12]),  # stopped before start_s only
+    }
+    log = pd.concat([pd.DataFrame({"agent_id": a, "t": t, "speed": v}) for a, v in speeds.items()])
+    scenarios = tuple(SimpleNamespace(ego_id=a, start_s=2.0, end_s=14.0, history_s=1.0) for a in speeds)
+    shares = stop_and_go_shares(SimpleNamespace(log=log, scenarios=scenarios))
+    assert shares == {"stop": pytest.approx(2 / 3), "stop_and_go": pytest.approx(1 / 3)}
+
+
+def _box_row(agent, frame, x, y):
+    return {"frame": frame, "t": frame * 0.1, "agent_id": agent, "kind": "car", "x": x, "y": y, "heading": 0.0,
+            "speed": 0.0, "length": 4.0, "width": 2.0}
+
+
+def test_layers_keep_overlapping_tracks_apart_most_conflicted_first():
+    from sumo_scenarios.extract import overlapping_pairs
+
+    rows = [
+        # frame 0: 1 and 2 overlap; frame 1: 2 and 3 overlap; 4 never touches anyone.
+        _box_row("1", 0, 0.0, 0.0), _box_row("2", 0, 2.0, 0.0), _box_row("3", 0, 50.0, 0.0), _box_row("4", 0, 0.0, 20.0),
+        _box_row("1", 1, 100.0, 0.0), _box_row("2", 1, 50.0, 0.5), _box_row("3", 1, 51.0, 0.0),
+        _box_row("4", 1, 0.0, 20.0),
+    ]
+    log = pd.DataFrame(rows)
+    layers = ngsim_layers(log)
+    # 2 has the most conflicts and opens layer 0; 1 and 3 each conflict with 2 only; 4 fits in layer 0.
+    assert layers == [["2", "4"], ["1", "3"]]
+    for layer in layers:
+        assert overlapping_pairs(log[log["agent_id"].isin(layer)]).empty
+    assert ngsim_layers(log) == layers
+
+
 @pytest.mark.sumo
-def test_ngsim_is_recorded_and_test_only(tmp_path):
-    rec = build_ngsim(tmp_path)
-    assert (rec.meta.traffic, rec.meta.split, rec.meta.family) == ("recorded", "test", "trafficjams")
-    assert rec.scenarios and {sc.split for sc in rec.scenarios} == {"test"}
-    assert json.loads((rec.root / "quality.json").read_text())["inside_share"] >= 0.99
+def test_ngsim_layers_are_recorded_test_only_and_never_overlap(tmp_path):
+    from sumo_scenarios.extract import overlapping_pairs
+
+    recs = build_ngsim(tmp_path)
+    assert len(recs) > 1
+    assert [r.meta.id for r in recs] == [f"ngsim-i80-l{k:02d}" for k in range(len(recs))]
+    agents = [set(r.log["agent_id"]) for r in recs]
+    assert sum(map(len, agents)) == len(set().union(*agents))  # each vehicle in one layer at most
+    for rec in recs:
+        assert (rec.meta.traffic, rec.meta.split, rec.meta.family) == ("recorded", "test", "trafficjams")
+        assert "re-timing" in rec.meta.notes and "RECORDED" in rec.meta.notes
+        assert len(set(rec.log["agent_id"])) >= 2
+        assert overlapping_pairs(rec.log).empty
+        assert {sc.split for sc in rec.scenarios} <= {"test"}
+        assert json.loads((rec.root / "quality.json").read_text())["inside_share"] >= MIN_RECORDED_INSIDE
+    assert sum(len(r.scenarios) for r in recs) > 100
 
 
 def test_config_is_checked():
@@ -125,7 +185,7 @@ def test_config_is_checked():
 
 @pytest.fixture(scope="session")
 def full_jams(tmp_path_factory):
-    """The bundled build of the family (about 40 s on 2 cores), once per test session."""
+    """The bundled build of the family (about 30 s on 2 cores), once per test session."""
     from sumo_scenarios.families_trafficjams import build_trafficjams
 
     return build_trafficjams(tmp_path_factory.mktemp("jams-full"))
@@ -135,12 +195,19 @@ def full_jams(tmp_path_factory):
 @pytest.mark.slow
 def test_the_full_build_has_enough_scenarios_and_stop_and_go(full_jams):
     counts = {"train": 0, "val": 0, "test": 0}
-    on_track = n = 0
+    generated_train = stop_and_go_n = generated_n = 0
     for rec in full_jams:
         counts[rec.meta.split] += len(rec.scenarios)
+        inside = json.loads((rec.root / "quality.json").read_text())["inside_share"]
         if rec.meta.traffic == "generated":
-            on_track += stop_and_go_shares(rec)["stop_and_go_on_track"] * len(rec.scenarios)
-            n += len(rec.scenarios)
-    assert counts["train"] >= MIN_TRAIN and counts["test"] >= MIN_TEST, counts
+            assert inside >= MIN_GENERATED_INSIDE, rec.meta.id
+            generated_train += len(rec.scenarios) * (rec.meta.split == "train")
+            stop_and_go_n += round(stop_and_go_shares(rec)["stop_and_go"] * len(rec.scenarios))
+            generated_n += len(rec.scenarios)
+        else:
+            assert rec.meta.split == "test" and inside >= MIN_RECORDED_INSIDE, rec.meta.id
+    assert generated_train >= MIN_TRAIN and counts["test"] >= MIN_TEST, counts
     assert counts["val"] > 0
-    assert on_track / n >= MIN_STOP_AND_GO_ON_TRACK
+    share = stop_and_go_n / generated_n
+    print(f"trafficjams scenarios {counts}; stop-and-go within the episode: {share:.1%} of {generated_n}")
+    assert share >= MIN_STOP_AND_GO

@@ -74,3 +74,19 @@ def test_malformed_tracks_meta(tmp_path, column, value, words):
     assert all(w in str(err.value) for w in words), str(err.value)
     assert "01_tracksMeta.csv" in str(err.value)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.sumo
+def test_the_caller_sets_the_source_and_how_scenarios_are_cut(converted, tmp_path):
+    from sumo_scenarios.extract import ExtractConfig
+
+    prefix, default = converted
+    short = ExtractConfig(episode_s=4.0, stride_s=4.0, max_per_agent=2)
+    result = convert_highd(prefix, tmp_path / "gen_01", traffic="generated", source="generated, highD format",
+                           extract_config=short)
+    meta = result.recording.meta
+    assert (meta.source, meta.traffic) == ("generated, highD format", "generated")
+    durations = {round(sc.end_s - sc.start_s, 6) for sc in result.recording.scenarios}
+    assert durations == {4.0} and {round(sc.end_s - sc.start_s, 6) for sc in default.recording.scenarios} == {8.0}
+    # 12 s tracks hold one 8 s window each, but two 4 s ones.
+    assert len(result.recording.scenarios) > len(default.recording.scenarios)

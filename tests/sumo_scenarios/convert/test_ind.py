@@ -1,5 +1,6 @@
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -128,6 +129,23 @@ def test_opendrive_map_in_the_local_frame(tmp_path):
     xmin, ymin, xmax, ymax = load_roadmap(net).bounds
     # IGP2's heckstrasse header: west -10, east 107, south -78, north 14 (inD local frame, y up).
     assert -15 < xmin < 0 and 100 < xmax < 115 and -85 < ymin < -70 and 5 < ymax < 20
+
+
+@pytest.mark.sumo
+def test_opendrive_maps_get_no_turnaround_loops_at_dead_ends(tmp_path):
+    import sumolib
+
+    import sumo_scenarios
+    from sumo_scenarios.convert.ind import prepare_map
+
+    xodr = Path(sumo_scenarios.__file__).parent / "data" / "ind_opendrive" / "bendplatz.xodr"
+    net_path, _, _ = prepare_map(xodr, tmp_path / "b.net.xml", origin_latlon=(50.78, 6.07), utm_offset_xy=None)
+    net = sumolib.net.readNet(str(net_path))
+    # A turnaround leads from an edge into the edge that runs back between the same two nodes.
+    turnarounds = [(e.getID(), to.getID()) for e in net.getEdges() for to in e.getOutgoing()
+                   if to.getFromNode() == e.getToNode() and to.getToNode() == e.getFromNode()]
+    assert turnarounds == []
+    assert sum(len(e.getOutgoing()) for e in net.getEdges()) > 0  # the turns through the junction stay
 
 
 # --- malformed input: one clear DataError naming the file and what was wrong, nothing written ---

@@ -93,3 +93,15 @@ def test_malformed_history(tmp_path, breaker, words):
         convert_smarts(shf, tmp_path / "no.net.xml", tmp_path / "out" / "h")
     assert all(w in str(err.value) for w in ["h.shf", *words]), str(err.value)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.sumo
+def test_only_the_vehicles_asked_for_are_converted(tmp_path, road_net):
+    shf = simple_history(tmp_path / "h.shf")
+    result = convert_smarts(shf, road_net, tmp_path / "out" / "h", vehicle_ids=[2])
+    assert set(result.recording.log["agent_id"]) == {"2"}
+    assert "1 of its 2 vehicles" in result.report.notes[0]
+    with pytest.raises(DataError) as err:
+        convert_smarts(shf, road_net, tmp_path / "out" / "h7", vehicle_ids=[2, 7])
+    assert all(w in str(err.value) for w in ["h.shf", "Vehicle.id", "[7] not in it"]), str(err.value)
+    assert not (tmp_path / "out" / "h7").exists()
