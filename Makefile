@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install browser demo test test-fast bench lint clean scenarios
+.PHONY: install browser demo test test-fast bench lint clean train
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -33,6 +33,16 @@ bench: $(STAMP)
 	$(BIN)/python bench/planner_latency.py; b=$$?; \
 	$(BIN)/python bench/batch_scaling.py; c=$$?; \
 	test $$a -eq 0 -a $$b -eq 0 -a $$c -eq 0
+
+# The four variants of the paper, seed 0, on the bundled training split (about 20 minutes each here).
+TRAIN_EPOCHS ?= 6
+VARIANTS := baseline collision collision+offroad collision+offroad+stuck
+train: $(STAMP)
+	$(BIN)/conplan scenarios build
+	for v in $(VARIANTS); do \
+	  $(BIN)/conplan train --variant $$v --seed 0 --data ind,trafficjams --epochs $(TRAIN_EPOCHS) --threads 2 \
+	    --out runs/train/$$v-s0 --quiet || exit 1; \
+	done
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -55,7 +55,8 @@ def _scenario_in(rec: Recording, scenario_id: str, ref: str, root: Path) -> tupl
 
 
 def resolve_scenario(ref: str, cache: str | Path | None = None) -> tuple[Recording, Scenario]:
-    """The recording and scenario that ``ref`` names; a DataError says how to list what exists."""
+    """The recording and scenario that ``ref`` names: a scenario id, a recording id or directory (its
+    first scenario), or ``PATH#SCENARIO_ID``; a DataError says how to list what exists."""
     root = Path(cache) if cache is not None else cache_dir()
     if "#" in ref:
         path, scenario_id = ref.split("#", 1)
@@ -67,7 +68,10 @@ def resolve_scenario(ref: str, cache: str | Path | None = None) -> tuple[Recordi
         return rec, rec.scenarios[0]
     recording_id, sep, _ = ref.rpartition("/")
     if not sep or "@" not in ref:
-        raise _not_found(ref, root, "neither a recording directory nor a scenario id")
+        for fam in _visible_dirs(root):  # a recording id in the cache: its first scenario
+            if (fam / ref / "recording.json").is_file():
+                return resolve_scenario(str(fam / ref), cache)
+        raise _not_found(ref, root, "neither a recording, a recording directory nor a scenario id")
     for fam in _visible_dirs(root):
         if (fam / recording_id / "recording.json").is_file():
             return _scenario_in(load_recording(fam / recording_id), ref, ref, root)

@@ -69,6 +69,8 @@ def test_resolve_by_id_directory_or_path_and_id(cache):
     assert sc.id == "ind-02/v1@1.0"  # the recording's first scenario
     rec, sc = resolve_scenario(f"{cache / 'jam' / 'jam-a'}#jam-a/car7@1.0")
     assert sc.ego_id == "car7"
+    rec, sc = resolve_scenario("ind-02", cache)  # a recording id: its first scenario
+    assert (rec.meta.id, sc.id) == ("ind-02", "ind-02/v1@1.0")
 
 
 @pytest.mark.parametrize("ref", ["ind-02/v4@1.0", "nope/v1@1.0", "just-words", "/no/such/dir#x/y@1.0"])
