@@ -137,19 +137,17 @@ RISK_CHUNK_ELEMENTS = 2_000_000
 """Candidate-box x time comparisons per vectorised batch: bounds the memory of risk_factor."""
 
 
-def _near_pairs(trace: EpisodeTrace, ks: np.ndarray, cand: np.ndarray, future_xy: np.ndarray):
-    """(plan, agent) index pairs that could touch: a cheap distance test before the boxes.
+def _near_pairs(trace: EpisodeTrace, cand: np.ndarray, future_xy: np.ndarray):
+    """(plan, agent) index pairs that could touch: bounding boxes over the horizon, before the boxes.
 
-    ``cand`` (P, N, T, 4) are plans made at steps ``ks`` (P,); ``future_xy`` (A, P, T, 2) the agents'
-    positions over each plan's horizon, NaN where absent.
+    ``cand`` (P, N, T, 4) are the plans' candidates; ``future_xy`` (A, P, T, 2) the agents' positions
+    over each plan's horizon, NaN where absent (ignored by fmin/fmax; never present: never near).
     """
-    ego_xy = trace.ego_states[ks, :2]  # (P, 2)
-    d = cand[..., :2] - ego_xy[:, None, None]
-    reach = np.sqrt((d**2).sum(-1).max(axis=(1, 2)))  # (P,) how far any candidate goes
-    reach += (np.hypot(*trace.ego_size) + np.hypot(*trace.agent_sizes.T).max()) / 2.0
-    d = future_xy - ego_xy[None, :, None]
-    dist2 = np.nan_to_num((d**2).sum(-1), nan=np.inf).min(axis=2)  # (A, P)
-    a_idx, p_idx = np.nonzero(dist2 <= reach[None] ** 2)
+    lo, hi = np.fmin.reduce(future_xy, axis=2), np.fmax.reduce(future_xy, axis=2)  # (A, P, 2)
+    c_lo, c_hi = cand[..., :2].min(axis=(1, 2)), cand[..., :2].max(axis=(1, 2))  # (P, 2)
+    reach = (np.hypot(*trace.ego_size) + np.hypot(*trace.agent_sizes.T).max()) / 2.0
+    gap = np.maximum(lo - c_hi[None], c_lo[None] - hi).max(axis=-1)  # (A, P) box-to-box distance
+    a_idx, p_idx = np.nonzero(gap <= reach)
     return p_idx, a_idx
 
 
@@ -174,7 +172,7 @@ def risk_factor(trace: EpisodeTrace) -> float:
         cand = np.stack([c for _, c in plans])  # (P, N, T, 4)
         boxes = make_boxes(*np.moveaxis(cand[..., :3], -1, 0), *trace.ego_size)  # (P, N, T, 5)
         future_steps = np.minimum(ks[:, None] + 1 + np.arange(t), steps)  # (P, T); S = past the end
-        p_idx, a_idx = _near_pairs(trace, ks, cand, padded[:, future_steps, :2])
+        p_idx, a_idx = _near_pairs(trace, cand, padded[:, future_steps, :2])
         hit = np.zeros((len(plans), n), dtype=bool)
         chunk = max(1, RISK_CHUNK_ELEMENTS // (n * t))
         for lo in range(0, len(p_idx), chunk):
