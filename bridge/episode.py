@@ -87,11 +87,10 @@ def _seed_everything(seed: int) -> None:
 
 
 def _ego_on_lane(ego_states: np.ndarray, scenario: Scenario, recording: Recording) -> np.ndarray:
-    roadmap = recording.roadmap
-    lanes = [roadmap.lanes[lane] for lane in scenario.route_lanes]
-    line = shapely.LineString(np.concatenate([lane.shape for lane in lanes]))
-    half_width = min(lane.width_m for lane in lanes) / 2.0
-    return shapely.distance(line, shapely.points(ego_states[:, :2])) <= half_width
+    """Whether the ego's centre lies on one of its route lanes, per step (for lateral at-fault hits)."""
+    lanes = [recording.roadmap.lanes[lane] for lane in scenario.route_lanes]
+    area = shapely.union_all([lane.polygon() for lane in lanes])
+    return shapely.contains_xy(area, ego_states[:, 0], ego_states[:, 1])
 
 
 def run_episode(recording: Recording, scenario: Scenario, planner: Planner, config: EpisodeConfig) -> EpisodeResult:
