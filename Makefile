@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install browser demo test test-fast bench lint clean train
+.PHONY: install browser demo test test-fast bench lint clean scenarios train train-long checkpoints results
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -34,14 +34,36 @@ bench: $(STAMP)
 	$(BIN)/python bench/batch_scaling.py; c=$$?; \
 	test $$a -eq 0 -a $$b -eq 0 -a $$c -eq 0
 
-# The four variants of the paper, seed 0, on the bundled training split (about 20 minutes each here).
-TRAIN_EPOCHS ?= 6
+# The paper's experiment: the four variants x SEEDS on the bundled training splits, one torch thread
+# per run so that `make -j2 train SEEDS="0 1 2 3 4"` runs two at a time and gives the same weights
+# as -j1. `make checkpoints` copies the seed-0 weights (without optimiser state) into the package.
+TRAIN_EPOCHS ?= 3
+SEEDS ?= 0
+TRAIN_DIR := runs/train
+SAMPLES_DIR := runs/train/samples
 VARIANTS := baseline collision collision+offroad collision+offroad+stuck
-train: $(STAMP)
+TRAIN_RUNS := $(foreach s,$(SEEDS),$(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s$(s)/best.pt))
+
+scenarios: $(STAMP)
 	$(BIN)/conplan scenarios build
+
+train: $(TRAIN_RUNS)
+
+$(TRAIN_DIR)/%/best.pt: | scenarios
+	run=$*; $(BIN)/conplan train --variant $${run%-s*} --seed $${run##*-s} --data ind,trafficjams \
+	  --epochs $(TRAIN_EPOCHS) --threads 1 --samples-cache $(SAMPLES_DIR) --out $(TRAIN_DIR)/$* --quiet
+
+# docs/results.md: every run of $(TRAIN_DIR) (the shipped checkpoints when empty), the rule-based
+# planners, ablations with the longer runs of runs/train-long (make train-long).
+results: $(STAMP)
+	$(BIN)/conplan experiment --runs $(TRAIN_DIR) --workers 2
+
+train-long:
+	$(MAKE) train SEEDS=0 TRAIN_EPOCHS=6 TRAIN_DIR=runs/train-long VARIANTS="baseline collision+offroad+stuck"
+
+checkpoints: $(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s0/best.pt)
 	for v in $(VARIANTS); do \
-	  $(BIN)/conplan train --variant $$v --seed 0 --data ind,trafficjams --epochs $(TRAIN_EPOCHS) --threads 2 \
-	    --out runs/train/$$v-s0 --quiet || exit 1; \
+	  $(BIN)/conplan export-checkpoint $(TRAIN_DIR)/$$v-s0/best.pt planner/checkpoints/$$v.pt || exit 1; \
 	done
 
 lint: $(STAMP)

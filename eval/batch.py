@@ -11,7 +11,7 @@ the order. Worker pools share one interface (``imap`` yielding ``TaskResult`` in
 - ``ray``: Ray tasks of one CPU each, on a local Ray (``ray.init()``) or an existing cluster.
 
 Finished episodes are written to the results store as they arrive (eval.store), so ``resume`` skips
-them after a crash.
+them after a crash (unless their learned planner's checkpoint file has changed since).
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import re
 import subprocess
-import sys
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
@@ -315,8 +314,6 @@ def _run_spec(spec: EpisodeSpec) -> EpisodeOutcome:
 
     recording, scenario = resolve_scenario(spec.scenario_ref, cache=spec.cache)
     inner = spec.planner.make()
-    if "torch" in sys.modules:  # one thread per worker: workers are the parallelism, and results stay exact
-        sys.modules["torch"].set_num_threads(1)
     planner = _TimedPlanner(inner, spec.planner.label)
     config = EpisodeConfig(traffic=spec.traffic, seed=spec.seed, replan_period_s=spec.replan_period_s,
                            keep_trace=spec.keep_steps, time_limit_s=spec.time_limit_s)
@@ -608,6 +605,11 @@ def _check_resumable(store: ResultsStore, config: BatchConfig, options: RunOptio
                         f"{before} before, {config.replan_period_s} now")
 
 
+def _other_checkpoint(before: dict | None, spec: EpisodeSpec) -> bool:
+    """Whether a finished episode ran another checkpoint file than ``spec`` names (it is run again)."""
+    return before is not None and before.get("planner", {}).get("checkpoint_sha256") != spec.planner.checkpoint_sha256
+
+
 def run_batch(config: BatchConfig, out_dir: str | Path, options: RunOptions = RunOptions()) -> pd.DataFrame:
     """Run every episode of ``config`` not yet finished in ``out_dir`` and return all rows, sorted.
 
@@ -620,9 +622,10 @@ def run_batch(config: BatchConfig, out_dir: str | Path, options: RunOptions = Ru
     specs = episode_specs(config)
     finished = store.finished()
     _check_resumable(store, config, options, finished)
-    todo = [s for s in specs if s.key not in finished or (options.retry_errors and finished[s.key] == "error")]
-    versions = project_versions()
     previous = store.read_config().get("episodes", {}) if options.resume else {}
+    todo = [s for s in specs if s.key not in finished or _other_checkpoint(previous.get(s.key), s)
+            or (options.retry_errors and finished[s.key] == "error")]
+    versions = project_versions()
     store.write_config({
         "batch": {**asdict(config), "planners": [asdict(p) for p in config.planners]},
         "run": asdict(options),

@@ -9,7 +9,8 @@ import importlib
 import sys
 from pathlib import Path
 
-COMMAND_MODULES = ("eval.cli_episode", "eval.cli_scenarios", "eval.cli_convert", "eval.cli_batch", "eval.cli_train")
+COMMAND_MODULES = ("eval.cli_episode", "eval.cli_scenarios", "eval.cli_convert", "eval.cli_batch", "eval.cli_train",
+                   "eval.cli_experiment")
 
 
 def build_parser() -> argparse.ArgumentParser:

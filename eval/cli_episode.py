@@ -36,13 +36,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from eval.batch import parse_checkpoints
     from eval.report import run_demo
+    from planner.checkpoint import shipped_checkpoints
     from sumo_scenarios.families import build_families
 
     families = sorted({item.split(":")[0] for item in args.scenarios.split(",")})
     build_families(families, cache=args.cache)
-    planners = list(DEMO_PLANNERS) + [f"learned:{name}" for name in args.learned]
+    checkpoints = {} if args.no_shipped else {name: str(path) for name, path in shipped_checkpoints().items()}
+    given = parse_checkpoints(args.checkpoint)
+    learned = list(args.learned) + [name for name in checkpoints if name not in args.learned]
+    planners = list(DEMO_PLANNERS) + [f"learned:{name}" for name in learned]
     run_demo(args.scenarios, planners, args.out, cache=args.cache, workers=args.workers,
-             checkpoints=parse_checkpoints(args.checkpoint))
+             checkpoints=checkpoints | given)
     return 0
 
 
@@ -64,4 +68,6 @@ def register(sub) -> None:
     demo.add_argument("--workers", type=int, default=2)
     demo.add_argument("--learned", nargs="*", default=[], help="names of learned planners given by --checkpoint")
     demo.add_argument("--checkpoint", action="append", default=[], help="NAME=PATH of a learned planner")
+    demo.add_argument("--no-shipped", action="store_true",
+                      help="leave out the shipped checkpoints (learned:<variant>, seed 0, planner/checkpoints/)")
     demo.set_defaults(func=_cmd_demo)

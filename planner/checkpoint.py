@@ -19,6 +19,8 @@ import torch
 
 from sumo_scenarios.errors import DataError, require_file
 
+SHIPPED_DIR = Path(__file__).resolve().parent / "checkpoints"
+"""The released seed-0 checkpoint of each variant, ``<variant>.pt`` (made by ``make checkpoints``)."""
 FORMAT = "conplan-planner"
 FORMAT_VERSION = 1
 REQUIRED_KEYS = ("format", "format_version", "variant", "model_config", "data_config", "model_state")
@@ -72,6 +74,25 @@ def load_checkpoint(path: str | Path) -> dict:
     if missing:
         raise DataError(path, missing[0], "a checkpoint key", f"keys {sorted(ck)}")
     return ck
+
+
+RELEASE_DROPPED_KEYS = ("optimizer_state",)
+"""What a released checkpoint leaves out: only what resuming the training needs."""
+
+
+def release_checkpoint(src: str | Path, dst: str | Path) -> Path:
+    """Copy checkpoint ``src`` to ``dst`` without the optimiser state (a third of the size), keeping
+    the weights, every configuration, the metrics and the versions."""
+    ck = load_checkpoint(src)
+    payload = {k: v for k, v in ck.items() if k not in RELEASE_DROPPED_KEYS and k not in ("format", "format_version")}
+    return save_checkpoint(dst, payload)
+
+
+def shipped_checkpoints() -> dict[str, Path]:
+    """Variant -> released checkpoint, for the variants that have one."""
+    from planner.variants import VARIANTS
+
+    return {v: SHIPPED_DIR / f"{v}.pt" for v in VARIANTS if (SHIPPED_DIR / f"{v}.pt").is_file()}
 
 
 def file_hash(path: str | Path) -> str:

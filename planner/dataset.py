@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -245,7 +246,7 @@ def build_dataset(pairs: Sequence[tuple[Recording, Scenario]], config: DataConfi
     arrays = _pack(samples, net_index, net_paths, digest)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".partial.npz")
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.partial.npz")  # runs side by side may race
         np.savez(tmp, **arrays)
         tmp.replace(path)
     return PlannerDataset(arrays)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -34,14 +35,22 @@ class LearnedPlanner:
 
     name = "learned"
 
-    def __init__(self, checkpoint: str | Path, device: str = "cpu"):
+    def __init__(self, checkpoint: str | Path, device: str = "cpu", num_targets: int | None = None):
+        """``num_targets`` overrides the checkpoint's candidate count M (no weight depends on it).
+
+        Torch is set to one thread: one scene gains nothing from more, and a plan then does not depend
+        on how many cores the machine has or how many episodes run side by side."""
+        torch.set_num_threads(1)
         ck = load_checkpoint(checkpoint)
         self.checkpoint = Path(checkpoint)
         self.checkpoint_hash = file_hash(checkpoint)
         self.variant = str(ck["variant"])
         self.data_config = DataConfig.from_dict(ck["data_config"])
         self.device = torch.device(device)
-        self.model = ConstraintPlanner(ModelConfig.from_dict(ck["model_config"]), use_constraint=uses_constraint(self.variant))
+        config = ModelConfig.from_dict(ck["model_config"])
+        if num_targets is not None:
+            config = replace(config, num_targets=int(num_targets))
+        self.model = ConstraintPlanner(config, use_constraint=uses_constraint(self.variant))
         self.model.load_state_dict(ck["model_state"])
         self.model.to(self.device).eval()
 

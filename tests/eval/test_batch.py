@@ -143,6 +143,35 @@ def test_a_killed_run_resumes_with_every_episode_exactly_once(tiny_cache, tmp_pa
     assert main(["--cache", str(tiny_cache), "eval", *EVAL_ARGS, "--out", str(out)]) == 2  # not without --resume
 
 
+@pytest.mark.sumo
+def test_resume_reruns_the_episodes_of_a_checkpoint_that_changed(tiny_cache, tmp_path):
+    import torch
+
+    from planner.checkpoint import planner_payload, save_checkpoint
+    from planner.dataset import DataConfig
+    from planner.model import ConstraintPlanner, ModelConfig
+
+    def write_checkpoint(seed: int) -> Path:
+        torch.manual_seed(seed)
+        model = ConstraintPlanner(ModelConfig(), use_constraint=True)
+        return save_checkpoint(tmp_path / "m.pt", planner_payload(model, "collision", DataConfig()))
+
+    def run() -> pd.DataFrame:
+        config = BatchConfig(scenarios="tiny-cross/v00_WE@1.0", traffic=("replay",), cache=str(tiny_cache),
+                             planners=parse_planners("learned:m,idm", {"m": str(tmp_path / "m.pt")}))
+        return run_batch(config, tmp_path / "out", RunOptions(resume=True, progress=False)).set_index("planner")
+
+    write_checkpoint(0)
+    first = run()
+    idm_file = next((tmp_path / "out" / "episodes").glob("*idm*.json"))
+    idm_mtime = idm_file.stat().st_mtime_ns
+    assert run()["checkpoint_sha256"].equals(first["checkpoint_sha256"])  # same file: nothing reruns
+    write_checkpoint(1)
+    again = run()
+    assert again.loc["learned:m", "checkpoint_sha256"] != first.loc["learned:m", "checkpoint_sha256"]
+    assert idm_file.stat().st_mtime_ns == idm_mtime  # the rule-based planner's episode was kept
+
+
 def _copy_recording(src: Path, dst: Path, new_id: str) -> None:
     """The recording at ``src`` under a new recording id (and scenario ids) at ``dst``."""
     shutil.copytree(src, dst)

@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from planner.checkpoint import load_checkpoint, planner_payload, save_checkpoint
+from planner.checkpoint import load_checkpoint, planner_payload, release_checkpoint, save_checkpoint
 from planner.dataset import DataConfig
 from planner.model import ConstraintPlanner, ModelConfig
 from sumo_scenarios.errors import DataError
@@ -53,3 +53,19 @@ def test_other_files_are_refused_with_the_field_named(tmp_path):
         load_checkpoint(path)
     with pytest.raises(DataError, match="no such file"):
         load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_a_released_checkpoint_drops_the_optimiser_state_and_keeps_the_rest(tmp_path):
+    torch.manual_seed(0)
+    model = ConstraintPlanner(ModelConfig())
+    opt = torch.optim.Adam(model.parameters())
+    sum((p ** 2).sum() for p in model.parameters()).backward()
+    opt.step()  # Adam now holds two moments per weight
+    full = save_checkpoint(tmp_path / "best.pt", planner_payload(model, "collision", DataConfig(), epoch=2,
+                                                                 optimizer_state=opt.state_dict()))
+    released = release_checkpoint(full, tmp_path / "out" / "collision.pt")
+    ck = load_checkpoint(released)
+    assert "optimizer_state" not in ck and ck["epoch"] == 2 and ck["variant"] == "collision"
+    for name, value in model.state_dict().items():
+        assert torch.equal(ck["model_state"][name], value), name
+    assert released.stat().st_size < 0.5 * full.stat().st_size

@@ -57,3 +57,12 @@ def test_learned_planner_on_the_tiny_recording(tmp_path, tiny_recording):
     plan = planner.plan(scene)
     assert 0 < len(plan.candidates) <= 50 and plan.probabilities.sum() == pytest.approx(1.0)
     assert any(i.startswith("centre:") for i in plan.attention_ids)
+
+
+def test_the_candidate_count_can_be_lowered_at_inference(tmp_path):
+    path = checkpoint(tmp_path, "collision")
+    scene = make_scene(straight_roadmap(), ego=(20.0, -1.6, 0.0, 8.0))
+    full, few = LearnedPlanner(path).plan(scene), LearnedPlanner(path, num_targets=5).plan(scene)
+    assert len(few.candidates) == 5 < len(full.candidates)
+    # The same network: the five are the full planner's first five (targets ranked by score).
+    np.testing.assert_allclose(few.candidates, full.candidates[:5], atol=1e-5)

@@ -1,0 +1,36 @@
+"""`conplan experiment`: the paper's experiment on the trained (or shipped) checkpoints, into docs/results.md."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from eval.experiment import ExperimentConfig, run_experiment
+
+    config = ExperimentConfig(runs_dir=str(args.runs), out_dir=str(args.out), doc=None if args.no_doc else str(args.doc),
+                              per_dataset=args.per_dataset, workers=args.workers, figure_scenes=args.figure_scenes,
+                              replan_period_s=args.replan_period, long_runs_dir=str(args.long_runs) or None,
+                              ablation_per_dataset=args.ablation_per_dataset,
+                              cache=str(args.cache) if args.cache is not None else None)
+    print(f"results written to {run_experiment(config)}")
+    return 0
+
+
+def register(sub) -> None:
+    ex = sub.add_parser("experiment", help="the paper's experiment: every checkpoint and the rule-based planners "
+                        "on the test splits, both traffic modes; tables, goals and figures into docs/results.md")
+    ex.add_argument("--runs", type=Path, default=Path("runs/train"),
+                    help="training runs <variant>-s<seed>/best.pt (default runs/train; the shipped checkpoints when empty)")
+    ex.add_argument("--out", type=Path, default=Path("runs/experiment"), help="results directory (resumed when present)")
+    ex.add_argument("--doc", type=Path, default=Path("docs/results.md"), help="page whose generated part is replaced")
+    ex.add_argument("--no-doc", action="store_true", help="write OUT/results.md instead of the page")
+    ex.add_argument("--per-dataset", type=int, default=40, help="test scenarios per dataset (ind, trafficjams, ngsim-i80)")
+    ex.add_argument("--workers", type=int, default=2)
+    ex.add_argument("--figure-scenes", type=int, default=300, help="logged scenes of the open-loop candidate figure")
+    ex.add_argument("--replan-period", type=float, default=0.1, help="seconds between plans (multiple of 0.1)")
+    ex.add_argument("--long-runs", default="runs/train-long",
+                    help="seed-0 runs trained longer, for the training-length ablation ('' for none)")
+    ex.add_argument("--ablation-per-dataset", type=int, default=20, help="scenarios per dataset of the ablations")
+    ex.set_defaults(func=_cmd_experiment)

@@ -1,0 +1,56 @@
+"""The experiment's bookkeeping: which checkpoints, which datasets, how rows regroup, the page's
+generated part."""
+
+import pandas as pd
+import pytest
+
+from eval import experiment
+from eval.experiment import BEGIN, END, dataset_of, find_checkpoints, paper_rows, write_doc
+from sumo_scenarios.errors import DataError
+from tests.eval.handmade import row
+
+
+def test_runs_are_found_by_variant_and_seed(tmp_path):
+    for name in ("baseline-s0", "collision+offroad-s3", "notavariant-s0", "collision-s1"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "best.pt").write_bytes(b"x")
+    (tmp_path / "collision-s2").mkdir()  # no best.pt yet
+    found = find_checkpoints(tmp_path)
+    assert sorted(found) == ["baseline-s0", "collision+offroad-s3", "collision-s1"]
+    assert found["collision-s1"] == tmp_path / "collision-s1" / "best.pt"
+
+
+def test_without_runs_the_shipped_checkpoints_are_seed_zero(tmp_path, monkeypatch):
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    (shipped / "baseline.pt").write_bytes(b"x")
+    monkeypatch.setattr(experiment, "shipped_checkpoints", lambda: {"baseline": shipped / "baseline.pt"})
+    assert find_checkpoints(tmp_path / "none") == {"baseline-s0": shipped / "baseline.pt"}
+    monkeypatch.setattr(experiment, "shipped_checkpoints", lambda: {})
+    with pytest.raises(DataError, match="best.pt"):
+        find_checkpoints(tmp_path / "none")
+
+
+def test_rows_regroup_by_dataset_and_training_seed():
+    rows = pd.DataFrame([
+        {**row("a", "learned:collision+offroad-s3", "replay", 0, family="trafficjams"), "recording_id": "jam-04"},
+        {**row("b", "learned:baseline-s0", "reactive", 0, family="trafficjams"), "recording_id": "ngsim-i80-l07"},
+        {**row("c", "pdm", "replay", 0, family="ind"), "recording_id": "ind-bendplatz-05"},
+    ])
+    out = paper_rows(rows)
+    assert out["family"].tolist() == ["trafficjams", "ngsim-i80", "ind"]
+    assert out["planner"].tolist() == ["collision+offroad", "baseline", "pdm"]
+    assert out["seed"].tolist() == [3, 0, 0]
+    assert rows["planner"].iloc[0] == "learned:collision+offroad-s3"  # the input is left as it was
+    assert dataset_of("ind", "ind-heckstrasse-05") == "ind"
+
+
+def test_the_generated_part_of_the_page_is_replaced_and_the_rest_kept(tmp_path):
+    doc = tmp_path / "results.md"
+    write_doc(doc, "first")
+    assert doc.read_text() == f"# Results\n\n{BEGIN}\nfirst\n{END}\n"
+    doc.write_text(doc.read_text().replace("# Results\n", "# Results\n\nWritten by hand.\n") + "\nAfter.\n")
+    write_doc(doc, "second")
+    text = doc.read_text()
+    assert "first" not in text and f"{BEGIN}\nsecond\n{END}" in text
+    assert text.startswith("# Results\n\nWritten by hand.\n") and text.endswith("\nAfter.\n")
