@@ -26,7 +26,7 @@ def register(sub) -> None:
     ex.add_argument("--out", type=Path, default=Path("runs/experiment"), help="results directory (resumed when present)")
     ex.add_argument("--doc", type=Path, default=Path("docs/results.md"), help="page whose generated part is replaced")
     ex.add_argument("--no-doc", action="store_true", help="write OUT/results.md instead of the page")
-    ex.add_argument("--per-dataset", type=int, default=40, help="test scenarios per dataset (ind, trafficjams, ngsim-i80)")
+    ex.add_argument("--per-dataset", type=int, default=20, help="test scenarios per dataset (ind, trafficjams, ngsim-i80)")
     ex.add_argument("--workers", type=int, default=2)
     ex.add_argument("--figure-scenes", type=int, default=300, help="logged scenes of the open-loop candidate figure")
     ex.add_argument("--replan-period", type=float, default=0.1, help="seconds between plans (multiple of 0.1)")

@@ -54,3 +54,17 @@ def test_the_generated_part_of_the_page_is_replaced_and_the_rest_kept(tmp_path):
     text = doc.read_text()
     assert "first" not in text and f"{BEGIN}\nsecond\n{END}" in text
     assert text.startswith("# Results\n\nWritten by hand.\n") and text.endswith("\nAfter.\n")
+
+
+def test_the_training_table_shows_each_checkpoints_epoch_and_validation_metrics(tmp_path):
+    from eval.experiment import training_markdown
+    from planner.checkpoint import planner_payload, save_checkpoint
+    from planner.dataset import DataConfig
+    from planner.model import ConstraintPlanner, ModelConfig
+
+    model = ConstraintPlanner(ModelConfig(), use_constraint=False)
+    path = save_checkpoint(tmp_path / "b.pt", planner_payload(
+        model, "baseline", DataConfig(), epoch=1, train_config={"epochs": 3},
+        metrics={"train_loss": 0.5, "val_ade_m": 1.234, "val_constraint_auroc": float("nan")}))
+    lines = training_markdown({"baseline-s0": path}).splitlines()
+    assert lines[2] == "| baseline-s0 | 2 of 3 | 0.500 | 1.23 | - | - | - | - |"
