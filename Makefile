@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install browser demo test test-fast bench lint clean scenarios train train-long checkpoints results
+.PHONY: install browser demo test test-fast bench lint clean scenarios train train-long train-dropout checkpoints results
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -38,6 +38,7 @@ bench: $(STAMP)
 # per run so that `make -j2 train SEEDS="0 1 2 3 4"` runs two at a time and gives the same weights
 # as -j1. `make checkpoints` copies the seed-0 weights (without optimiser state) into the package.
 TRAIN_EPOCHS ?= 3
+TRAIN_FLAGS ?=
 SEEDS ?= 0
 TRAIN_DIR := runs/train
 SAMPLES_DIR := runs/train/samples
@@ -51,15 +52,19 @@ train: $(TRAIN_RUNS)
 
 $(TRAIN_DIR)/%/best.pt: | scenarios
 	run=$*; $(BIN)/conplan train --variant $${run%-s*} --seed $${run##*-s} --data ind,trafficjams \
-	  --epochs $(TRAIN_EPOCHS) --threads 1 --samples-cache $(SAMPLES_DIR) --out $(TRAIN_DIR)/$* --quiet
+	  --epochs $(TRAIN_EPOCHS) --threads 1 --samples-cache $(SAMPLES_DIR) --out $(TRAIN_DIR)/$* --quiet $(TRAIN_FLAGS)
 
 # docs/results.md: every run of $(TRAIN_DIR) (the shipped checkpoints when empty), the rule-based
-# planners, ablations with the longer runs of runs/train-long (make train-long).
+# planners, ablations with the runs of make train-long and make train-dropout.
 results: $(STAMP)
 	$(BIN)/conplan experiment --runs $(TRAIN_DIR) --workers 2
 
 train-long:
 	$(MAKE) train SEEDS=0 TRAIN_EPOCHS=6 TRAIN_DIR=runs/train-long VARIANTS="baseline collision+offroad+stuck"
+
+train-dropout:
+	$(MAKE) train SEEDS=0 TRAIN_DIR=runs/train-dropout VARIANTS="baseline collision+offroad+stuck" \
+	  TRAIN_FLAGS="--ego-history-dropout 0.5"
 
 checkpoints: $(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s0/best.pt)
 	for v in $(VARIANTS); do \

@@ -11,7 +11,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
     config = ExperimentConfig(runs_dir=str(args.runs), out_dir=str(args.out), doc=None if args.no_doc else str(args.doc),
                               per_dataset=args.per_dataset, workers=args.workers, figure_scenes=args.figure_scenes,
-                              replan_period_s=args.replan_period, long_runs_dir=str(args.long_runs) or None,
+                              replan_period_s=args.replan_period, ablation_runs=tuple(d for d in args.ablation_runs if d),
                               ablation_per_dataset=args.ablation_per_dataset,
                               cache=str(args.cache) if args.cache is not None else None)
     print(f"results written to {run_experiment(config)}")
@@ -30,7 +30,7 @@ def register(sub) -> None:
     ex.add_argument("--workers", type=int, default=2)
     ex.add_argument("--figure-scenes", type=int, default=300, help="logged scenes of the open-loop candidate figure")
     ex.add_argument("--replan-period", type=float, default=0.1, help="seconds between plans (multiple of 0.1)")
-    ex.add_argument("--long-runs", default="runs/train-long",
-                    help="seed-0 runs trained longer, for the training-length ablation ('' for none)")
+    ex.add_argument("--ablation-runs", nargs="*", default=["runs/train-long", "runs/train-dropout"],
+                    help="folders of seed-0 runs trained otherwise, each an ablation (make train-long, make train-dropout)")
     ex.add_argument("--ablation-per-dataset", type=int, default=20, help="scenarios per dataset of the ablations")
     ex.set_defaults(func=_cmd_experiment)

@@ -12,7 +12,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     overrides = {"scenario_cache": args.cache, "progress": not args.quiet}
     if args.samples_cache is not None:
         overrides["cache_dir"] = str(args.samples_cache)
-    for name in ("batch_size", "learning_rate", "threads", "resume"):
+    for name in ("batch_size", "learning_rate", "threads", "resume", "ego_history_dropout"):
         value = getattr(args, name)
         if value is not None:
             overrides[name] = value
@@ -41,6 +41,8 @@ def register(sub) -> None:
     train.add_argument("--batch-size", type=int, default=None)
     train.add_argument("--learning-rate", type=float, default=None)
     train.add_argument("--threads", type=int, default=None, help="torch threads (default 2)")
+    train.add_argument("--ego-history-dropout", type=float, default=None,
+                       help="share of training scenes without the ego's past motion (ChauffeurNet; default 0)")
     train.add_argument("--samples-cache", type=Path, default=None,
                        help="folder of vectorised samples, shared between runs (default <out>/samples)")
     train.add_argument("--resume", default=None, help="a last.pt to continue from")

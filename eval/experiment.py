@@ -53,7 +53,7 @@ class ExperimentConfig:
     workers: int = 2
     figure_scenes: int = 300
     replan_period_s: float = 0.1
-    long_runs_dir: str | None = "runs/train-long"  # seed-0 runs trained longer, for the training-length ablation
+    ablation_runs: tuple[str, ...] = ("runs/train-long", "runs/train-dropout")  # seed-0 runs trained otherwise
     ablation_per_dataset: int = 20
     cache: str | None = None
 
@@ -143,7 +143,8 @@ ABLATION_METRICS = (("success", "Success (%)"), ("collision", "Collision (%)"), 
 def run_ablations(config: ExperimentConfig, checkpoints: dict[str, Path], main_rows: pd.DataFrame) -> str:
     """Seed 0 of the baseline and the full constraint variant under replay traffic on the first
     ``ablation_per_dataset`` scenarios of ind and trafficjams: fewer candidates, a longer replanning
-    period and longer training, each against the main setting; a Markdown table."""
+    period and the runs of ``ablation_runs`` (trained longer, or with ego-history dropout), each
+    against the main setting; a Markdown table."""
     runs = {f"{v}-s0": checkpoints[f"{v}-s0"] for v in ABLATION_VARIANTS if f"{v}-s0" in checkpoints}
     if not runs:
         return "No seed-0 run of the baseline or the constraint variant: no ablation."
@@ -153,19 +154,19 @@ def run_ablations(config: ExperimentConfig, checkpoints: dict[str, Path], main_r
     opts = RunOptions(backend="process" if config.workers > 1 else "sequential", workers=config.workers, resume=True,
                       progress=False)
     few = ",".join(f"learned:{n}(num_targets={ABLATION_CANDIDATES})" for n in runs)
-    main_epochs = "/".join(str(e) for e in sorted({_epochs(p) for p in runs.values()}))
-    settings = [(f"main: M = 50, replan {config.replan_period_s} s, {main_epochs} epochs", main_rows[
+    main = "/".join(sorted({_training(p) for p in runs.values()}))
+    settings = [(f"main: M = 50, replan {config.replan_period_s} s, {main}", main_rows[
         main_rows["scenario_id"].isin(ids) & (main_rows["traffic"] == "replay")
         & main_rows["planner"].isin([f"learned:{n}" for n in runs])])]
     batches = [(f"M = {ABLATION_CANDIDATES} candidates", few, config.replan_period_s, runs, "candidates")]
     batches += [(f"replan every {period} s", ",".join(f"learned:{n}" for n in runs), period, runs, f"replan-{period}")
                 for period in ABLATION_REPLAN_S]
-    if config.long_runs_dir:
-        long = {n: p for n, p in find_checkpoints_in(config.long_runs_dir).items() if n in runs}
-        if long:
-            epochs = sorted({_epochs(p) for p in long.values()})
-            batches.append((f"trained {'/'.join(map(str, epochs))} epochs", ",".join(f"learned:{n}" for n in long),
-                            config.replan_period_s, long, "long"))
+    for runs_dir in config.ablation_runs:
+        other = {n: p for n, p in find_checkpoints_in(runs_dir).items() if n in runs}
+        if other:
+            label = "trained " + "/".join(sorted({_training(p) for p in other.values()}))
+            batches.append((label, ",".join(f"learned:{n}" for n in other), config.replan_period_s, other,
+                            Path(runs_dir).name))
     for label, planners, period, ckpts, name in batches:
         batch = BatchConfig(scenarios=scenarios, planners=parse_planners(planners, {n: str(p) for n, p in ckpts.items()}),
                             traffic=("replay",), replan_period_s=period, cache=config.cache)
@@ -182,10 +183,13 @@ def run_ablations(config: ExperimentConfig, checkpoints: dict[str, Path], main_r
     return markdown_table(headers, table)
 
 
-def _epochs(checkpoint: Path) -> int:
+def _training(checkpoint: Path) -> str:
+    """How a run was trained, where the ablations differ: its epochs and ego-history dropout."""
     from planner.checkpoint import load_checkpoint
 
-    return int(load_checkpoint(checkpoint)["train_config"]["epochs"])
+    tc = load_checkpoint(checkpoint)["train_config"]
+    dropout = float(tc.get("ego_history_dropout", 0.0))
+    return f"{tc['epochs']} epochs" + (f", ego-history dropout {dropout:g}" if dropout else "")
 
 
 # --------------------------------------------------------------------------------------- open loop
@@ -323,7 +327,7 @@ def command_line(config: ExperimentConfig) -> str:
              f"--doc {config.doc}" if config.doc else "--no-doc", f"--per-dataset {config.per_dataset}",
              f"--workers {config.workers}", f"--figure-scenes {config.figure_scenes}",
              f"--replan-period {config.replan_period_s}",
-             f"--long-runs {config.long_runs_dir}" if config.long_runs_dir else "--long-runs ''",
+             "--ablation-runs " + (" ".join(config.ablation_runs) or "''"),
              f"--ablation-per-dataset {config.ablation_per_dataset}"]
     return " ".join(parts)
 

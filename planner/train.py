@@ -16,7 +16,7 @@ import csv
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,9 +26,9 @@ from planner.checkpoint import load_checkpoint, planner_payload, save_checkpoint
 from planner.dataset import Batch, DataConfig, PlannerDataset, build_dataset
 from planner.labels import LabelKinds, Violations, constraint_labels
 from planner.losses import LossWeights, positive_target, total_loss
-from planner.model import ConstraintPlanner, ModelConfig, ModelOutput
+from planner.model import ConstraintPlanner, ModelConfig, ModelInput, ModelOutput
 from planner.variants import DEFAULT_VARIANT, label_kinds, uses_constraint
-from planner.vectorize import states_to_map_frame
+from planner.vectorize import COS, SIN, SPEED, X0, Y1, states_to_map_frame
 from sumo_scenarios.errors import DataError
 from sumo_scenarios.recording import Recording, Scenario
 from sumo_scenarios.roadmap import load_roadmap
@@ -58,6 +58,7 @@ class TrainConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     loss: LossWeights = field(default_factory=LossWeights)
     data: DataConfig = field(default_factory=DataConfig)
+    ego_history_dropout: float = 0.0  # share of training scenes whose ego history is dropped (ChauffeurNet)
     cache_dir: str | None = None  # vectorised samples; None: <out_dir>/samples
     resume: str | None = None  # a checkpoint (last.pt) to continue from
     progress: bool = True
@@ -65,7 +66,7 @@ class TrainConfig:
     def __post_init__(self):
         label_kinds(self.variant)
         if (self.epochs < 1 or self.batch_size < 1 or self.threads < 1 or not self.learning_rate > 0
-                or self.lr_decay_every_epochs < 1):
+                or self.lr_decay_every_epochs < 1 or not 0.0 <= self.ego_history_dropout < 1.0):
             raise ValueError(f"bad TrainConfig: {self}")
 
 
@@ -89,11 +90,32 @@ def label_batch(out: ModelOutput, batch: Batch, kinds: LabelKinds) -> tuple[torc
     return torch.from_numpy(labels), found
 
 
+def drop_ego_history(inp: ModelInput, rate: float, generator: torch.Generator) -> ModelInput:
+    """ChauffeurNet's past-motion dropout: in a random ``rate`` of the scenes the ego's history vectors
+    become zero-length at its current pose (heading along x, its current speed), so that the planner
+    cannot learn to continue its own past motion (the copycat loop of closed-loop imitation)."""
+    if rate <= 0.0:
+        return inp
+    p_max = inp.polyline_mask.shape[1]
+    slot = inp.polyline_slot[inp.polyline]
+    scene = torch.div(slot, p_max, rounding_mode="floor")
+    drop = torch.rand(inp.batch_size, generator=generator) < rate
+    sel = (slot % p_max == 0) & drop[scene]
+    vectors = inp.vectors.clone()
+    vectors[sel, X0:Y1 + 1] = 0.0
+    vectors[sel, COS] = 1.0
+    vectors[sel, SIN] = 0.0
+    vectors[sel, SPEED] = inp.ego_speed[scene[sel]]
+    return replace(inp, vectors=vectors)
+
+
 def train_step(model: ConstraintPlanner, opt: torch.optim.Optimizer, batch: Batch, kinds: LabelKinds,
-               weights: LossWeights, mask_generator: torch.Generator) -> dict[str, float]:
+               weights: LossWeights, mask_generator: torch.Generator, ego_history_dropout: float = 0.0) -> dict[str, float]:
     """One step of Algorithm 1: forward, label the generated candidates, one optimiser step.
     Returns the loss and each of its terms."""
     model.train()
+    inputs = drop_ego_history(batch.inputs, ego_history_dropout, mask_generator)
+    batch = replace(batch, inputs=inputs)
     out = model(batch.inputs, gt_target=batch.gt[:, -1, :2], node_mask=model.node_mask(batch.inputs, mask_generator))
     labels = label_batch(out, batch, kinds)[0] if model.use_constraint else None
     loss, parts = total_loss(out, batch.inputs, batch.gt, labels, weights)
@@ -256,7 +278,7 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
             t0 = time.perf_counter()
             for lo in tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", disable=not config.progress, leave=False):
                 batch = train_ds.batch(order[lo: lo + config.batch_size].tolist())
-                for k, v in train_step(model, opt, batch, kinds, config.loss, mask_gen).items():
+                for k, v in train_step(model, opt, batch, kinds, config.loss, mask_gen, config.ego_history_dropout).items():
                     sums[k] = sums.get(k, 0.0) + v * len(batch.ego_pose)
             row = {f"train_{k}": v / n for k, v in sums.items()}
             row["train_samples_per_s"] = n / max(time.perf_counter() - t0, 1e-9)

@@ -63,3 +63,24 @@ def test_training_lowers_the_loss_and_learns_the_constraints(tmp_path, tiny_reco
     ck = load_checkpoint(best)
     assert ck["variant"] == "collision+offroad+stuck" and ck["metrics"]["val_score"] == ck["best_score"]
     LearnedPlanner(best)
+
+
+def test_ego_history_dropout_flattens_only_the_ego_history_of_the_dropped_scenes():
+    from planner.dataset import collate_inputs
+    from planner.train import drop_ego_history
+    from planner.vectorize import COS, SIN, SPEED, X0, Y1, vectorize
+    from tests.planner.scenes import make_scene, straight_roadmap
+
+    road = straight_roadmap()
+    scenes = [vectorize(make_scene(road, ego=(20.0, -1.6, 0.2, 8.0), agents=[("lead", "car", 40.0, -1.6, 0.0, 3.0)]))
+              for _ in range(2)]
+    inp = collate_inputs(scenes)
+    assert drop_ego_history(inp, 0.0, torch.Generator().manual_seed(0)) is inp
+    out = drop_ego_history(inp, 0.999, torch.Generator().manual_seed(0))  # every scene dropped
+    p_max = inp.polyline_mask.shape[1]
+    ego = (inp.polyline_slot[inp.polyline] % p_max == 0).numpy()
+    v, w = inp.vectors.numpy(), out.vectors.numpy()
+    assert ego.sum() > 2 and np.abs(v[ego, X0:Y1 + 1]).max() > 1.0  # the ego moved over its history
+    assert (w[ego, X0:Y1 + 1] == 0).all() and (w[ego, COS] == 1).all() and (w[ego, SIN] == 0).all()
+    assert np.allclose(w[ego, SPEED], 8.0)
+    np.testing.assert_array_equal(w[~ego], v[~ego])  # the other agents and the map are untouched
