@@ -610,6 +610,11 @@ def _other_checkpoint(before: dict | None, spec: EpisodeSpec) -> bool:
     return before is not None and before.get("planner", {}).get("checkpoint_sha256") != spec.planner.checkpoint_sha256
 
 
+def default_backend(workers: int) -> str:
+    """The backend of a local run: worker processes when there is more than one worker."""
+    return "process" if workers > 1 else "sequential"
+
+
 def run_batch(config: BatchConfig, out_dir: str | Path, options: RunOptions = RunOptions()) -> pd.DataFrame:
     """Run every episode of ``config`` not yet finished in ``out_dir`` and return all rows, sorted.
 

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from bridge.metrics import agent_boxes
 from eval.figures import figure_to_array, new_figure
 from planner.dataset import PlannerDataset
 from planner.labels import LabelKinds, constraint_labels
@@ -67,13 +68,12 @@ def score_candidates(planner: LearnedPlanner, dataset: PlannerDataset, indices: 
                 n = int(out.selected_mask[b].sum())
                 r = out.rewards[b, :n].double().numpy()
                 p = out.probabilities[b, :n].double().numpy()
-                flags = np.zeros(n, dtype=bool)
                 parts["scene"].append(np.full(n, offset + b))
                 parts["reward_gap"].append(r - r.max())
                 parts["constraint"].append(out.constraints[b, :n].double().numpy())
-                parts["violating"].append(v.collision | v.offroad | v.stuck)
-                parts["reward_top"].append(np.where(np.arange(n) == int(r.argmax()), True, flags))
-                parts["chosen"].append(np.where(np.arange(n) == int(p.argmax()), True, flags))
+                parts["violating"].append(v.any)
+                parts["reward_top"].append(np.arange(n) == int(r.argmax()))
+                parts["chosen"].append(np.arange(n) == int(p.argmax()))
             offset += len(violations)
     return CandidateScores(**{k: np.concatenate(v) if v else np.zeros(0) for k, v in parts.items()})
 
@@ -122,15 +122,13 @@ def _snapshot(recording, scenario, time_s: float, planners: Sequence[LearnedPlan
         return None
     e = tracks.index(scenario.ego_id)
     others = [i for i in range(len(tracks.ids)) if i != e]
-    boxes = np.concatenate([tracks.states[others, 1:, :3],
-                            np.broadcast_to(tracks.sizes[others, None, :], (len(others), tracks.steps - 1, 2))], axis=-1)
-    boxes[~tracks.valid[others, 1:]] = np.nan
+    boxes = agent_boxes(tracks.states[others, 1:], tracks.valid[others, 1:], tracks.sizes[others])
     plans = tuple(p.plan(scene) for p in planners)
     violates = []
     for plan in plans:
         v = constraint_labels(plan.trajectory[None], tracks.states[e, 1:], scene.ego_now[:2], scene.ego_size, boxes,
                               recording.roadmap.drivable_area, ALL_KINDS)
-        violates.append(bool(v.collision[0] or v.offroad[0] or v.stuck[0]))
+        violates.append(bool(v.any[0]))
     return SnapshotScene(scene, tracks.states[e, 1:, :2], plans, tuple(violates))
 
 

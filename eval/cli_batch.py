@@ -12,6 +12,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         DEFAULT_TIME_LIMIT_S,
         BatchConfig,
         RunOptions,
+        default_backend,
         parse_checkpoints,
         parse_planners,
         parse_seeds,
@@ -30,7 +31,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         keep_steps=args.steps,
         cache=str(args.cache) if args.cache is not None else None,
     )
-    backend = args.backend or ("process" if args.workers > 1 else "sequential")
+    backend = args.backend or default_backend(args.workers)
     options = RunOptions(backend=backend, workers=args.workers, ray_address=args.ray_address, resume=args.resume,
                          retry_errors=args.retry_errors)
     rows = run_batch(config, args.out, options)

@@ -23,7 +23,14 @@ import numpy as np
 import pandas as pd
 
 from eval.aggregate import DETAIL_HEADERS, MAIN_HEADERS, markdown_table, summary_table, table_cells
-from eval.batch import BatchConfig, PlannerSpec, RunOptions, parse_planners, run_batch
+from eval.batch import (
+    BatchConfig,
+    PlannerSpec,
+    RunOptions,
+    default_backend,
+    parse_planners,
+    run_batch,
+)
 from eval.compare import compare, comparison_cells
 from eval.figures import metric_bars, png_bytes, traffic_scatter
 from eval.goals import family_goals, goals_markdown
@@ -124,11 +131,14 @@ def run_episodes(config: ExperimentConfig, checkpoints: dict[str, Path]) -> tupl
     batch = BatchConfig(scenarios=",".join(experiment_selection(config.per_dataset, config.cache)),
                         planners=experiment_planners(checkpoints), replan_period_s=config.replan_period_s,
                         cache=config.cache)
-    backend = "process" if config.workers > 1 else "sequential"
     t0 = time.perf_counter()
-    rows = run_batch(batch, Path(config.out_dir) / "episodes",
-                     RunOptions(backend=backend, workers=config.workers, resume=True, progress=False))
+    rows = run_batch(batch, Path(config.out_dir) / "episodes", _run_options(config))
     return rows, time.perf_counter() - t0
+
+
+def _run_options(config: ExperimentConfig) -> RunOptions:
+    """Every batch of the experiment resumes what its results directory holds."""
+    return RunOptions(backend=default_backend(config.workers), workers=config.workers, resume=True, progress=False)
 
 
 # --------------------------------------------------------------------------------------- ablations
@@ -151,8 +161,7 @@ def run_ablations(config: ExperimentConfig, checkpoints: dict[str, Path], main_r
     ids = [i for d in GOAL_DATASETS for i in _dataset_ids(d, config.ablation_per_dataset, config.cache)]
     scenarios = ",".join(ids)
     out = Path(config.out_dir)
-    opts = RunOptions(backend="process" if config.workers > 1 else "sequential", workers=config.workers, resume=True,
-                      progress=False)
+    opts = _run_options(config)
     few = ",".join(f"learned:{n}(num_targets={ABLATION_CANDIDATES})" for n in runs)
     main = "/".join(sorted({_training(p) for p in runs.values()}))
     settings = [(f"main: M = 50, replan {config.replan_period_s} s, {main}", main_rows[

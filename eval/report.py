@@ -201,13 +201,12 @@ def run_demo(selection: str, planners: str | Sequence[str], out_dir: str | Path,
     """Evaluate ``planners`` on ``selection`` under replay and reactive traffic (seed 0), print the table
     and write the report; returns the HTML report's path. Episodes already in ``out_dir`` are kept
     (the batch resumes), so a second call only writes the report again."""
-    from eval.batch import BatchConfig, RunOptions, parse_planners, run_batch
+    from eval.batch import BatchConfig, RunOptions, default_backend, parse_planners, run_batch
 
     text = planners if isinstance(planners, str) else ",".join(planners)
     config = BatchConfig(scenarios=selection, planners=parse_planners(text, checkpoints or {}),
                          cache=str(cache) if cache is not None else None)
-    backend = "process" if workers > 1 else "sequential"
-    rows = run_batch(config, out_dir, RunOptions(backend=backend, workers=workers, resume=True))
+    rows = run_batch(config, out_dir, RunOptions(backend=default_backend(workers), workers=workers, resume=True))
     table_text, _ = write_table(rows, out_dir)
     print(table_text)
     html_path, _ = write_report(out_dir)

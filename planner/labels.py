@@ -50,6 +50,11 @@ class Violations:
     best: int
     labels: np.ndarray  # (N,) int8 in {-1, 0, 1}
 
+    @property
+    def any(self) -> np.ndarray:
+        """(N,) whether a candidate collides, leaves the map or is stuck, whatever kinds label it."""
+        return self.collision | self.offroad | self.stuck
+
 
 def travelled_m(start_xy: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """Path length (...,) from ``start_xy`` (2,) through the points (..., T, 2)."""

@@ -167,7 +167,7 @@ def evaluate(model: ConstraintPlanner, ds: PlannerDataset, kinds: LabelKinds) ->
             sel_targets = torch.gather(batch.inputs.targets + out.target_offsets, 1,
                                        out.selected[..., None].expand(-1, -1, 2))
             tdist = torch.linalg.norm(sel_targets - gt[:, -1][:, None], dim=-1).masked_fill(~out.selected_mask, math.inf)
-            violated = np.array([v.collision[c] or v.offroad[c] or v.stuck[c] for v, c in zip(viol, chosen.tolist(), strict=True)])
+            violated = np.array([v.any[c] for v, c in zip(viol, chosen.tolist(), strict=True)])
             pos = positive_target(batch.inputs.targets, batch.inputs.target_mask, gt[:, -1])
             part = {
                 "ade_m": ade[rows, chosen].sum(), "fde_m": fde[rows, chosen].sum(),
