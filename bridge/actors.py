@@ -1,9 +1,11 @@
 """The agents as SUMO vehicles: ghosts moved every step, and vehicles released to SUMO's drivers.
 
-Every agent enters SUMO as a ghost at its logged pose (all checks off, moved with moveToXY). Under
-reactive traffic a vehicle is later released: its speed and lane-change modes go back to SUMO's
-defaults and SUMO drives it along its map-matched route. States are read back through one
-subscription per vehicle.
+Every agent enters SUMO as a ghost at its logged pose (all checks off, moved with moveToXY). A ghost
+with a route (the ego, and the vehicles SUMO's drivers will take over) is held on it: exact pose on
+its route's edges (keepRoute 2 keeps a route whose edge the vehicle is on), mapped onto its route's
+junction lane inside a junction (keepRoute 1), so that SUMO's junction logic sees where it is going.
+A released vehicle's speed and lane-change modes go back to SUMO's defaults and SUMO drives it along
+its route at its own desired speed. States are read back through one subscription per vehicle.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ GHOST_SPEED_MODE = 32  # every safety check off (bit 5 is inverted in SUMO's spe
 GHOST_LANE_CHANGE_MODE = 0
 DRIVER_SPEED_MODE = 31  # SUMO's default
 DRIVER_LANE_CHANGE_MODE = 1621  # SUMO's default
-KEEP_ROUTE_ANYWHERE = 2  # exact position, off-road allowed, route replaced by the mapped edge
-KEEP_ROUTE_ON_ROUTE = 1  # position mapped onto the vehicle's own route (before release)
+KEEP_ROUTE_ANYWHERE = 2  # exact position, off-road allowed, route replaced unless the mapped edge is on it
+KEEP_ROUTE_ON_ROUTE = 1  # position mapped onto the vehicle's own route (inside junctions)
 IGNORE_PERMISSIONS = 4  # added for kinds whose lanes SUMO would not allow (pedestrians, bicycles)
 
 VCLASS = {
@@ -76,24 +78,37 @@ class Actors:
         self.length_m[agent_id] = float(length_m)
         self.extra_keep[agent_id] = IGNORE_PERMISSIONS if kind in ("bicycle", "pedestrian") else 0
 
-    def move(self, agent_ids: list[str], states: np.ndarray, on_route: bool = False) -> None:
-        """Put ghosts at box-centre states (n, 4) for the next step, with their speed."""
+    def move(self, agent_ids: list[str], states: np.ndarray, on_route: np.ndarray | bool = False) -> None:
+        """Put ghosts at box-centre states (n, 4) for the next step, with their speed; those ``on_route``
+        (per ghost, or all) mapped onto their own route."""
         if not agent_ids:
             return
         lengths = np.array([self.length_m[a] for a in agent_ids])
         fx, fy = centre_to_front(states[:, 0], states[:, 1], states[:, 2], lengths)
         angles = heading_to_sumo_angle(states[:, 2])
         move_to, set_speed = self.api.vehicle.moveToXY, self.api.vehicle.setSpeed
-        base = KEEP_ROUTE_ON_ROUTE if on_route else KEEP_ROUTE_ANYWHERE
-        keep = [base | self.extra_keep[a] for a in agent_ids]
+        base = np.where(np.broadcast_to(on_route, (len(agent_ids),)), KEEP_ROUTE_ON_ROUTE, KEEP_ROUTE_ANYWHERE)
+        keep = [int(b) | self.extra_keep[a] for a, b in zip(agent_ids, base, strict=True)]
         for agent_id, x, y, angle, speed, k in zip(agent_ids, fx.tolist(), fy.tolist(), angles.tolist(),
                                                    states[:, 3].tolist(), keep, strict=True):
             move_to(agent_id, "", 0, x, y, angle, k)
             set_speed(agent_id, speed)
 
-    def release(self, agent_id: str, speed_mps: float) -> None:
-        """Hand a ghost to SUMO's driver model, keeping its current speed."""
+    def restore_route(self, agent_id: str, route_edges: tuple[str, ...]) -> bool:
+        """Give a ghost back its route from the edge it is on (after a detour replaced it); False when
+        that edge is not on the route."""
+        edge = self.api.vehicle.getRoadID(agent_id)
+        if edge not in route_edges:
+            return False
+        self.api.vehicle.setRoute(agent_id, list(route_edges[route_edges.index(edge):]))
+        return True
+
+    def release(self, agent_id: str, speed_mps: float, desired_speed_mps: float, speed_factor: float) -> None:
+        """Hand a ghost to SUMO's driver model, keeping its current speed; it then drives at most at
+        ``desired_speed_mps``, and at ``speed_factor`` times a lane's limit (fixed: no random factor)."""
         vehicle = self.api.vehicle
+        vehicle.setMaxSpeed(agent_id, float(desired_speed_mps))
+        vehicle.setSpeedFactor(agent_id, float(speed_factor))
         vehicle.setSpeedMode(agent_id, DRIVER_SPEED_MODE)
         vehicle.setLaneChangeMode(agent_id, DRIVER_LANE_CHANGE_MODE)
         vehicle.setSpeed(agent_id, -1.0)

@@ -1,13 +1,16 @@
 """One closed-loop episode: the planner drives the ego in SUMO, the traffic mode drives the rest.
 
 Each step: agents that enter are added as ghosts, ghosts are moved to their logged state (and the ego
-to the planner's trajectory), SUMO steps, every vehicle is read back through subscriptions, vehicles
-are released to SUMO's drivers under reactive traffic, and the planner is asked for a new plan at its
-replanning period. The metrics are computed from the recorded trace once the episode ends.
+to the planner's trajectory), SUMO steps, the vehicles SUMO drives are read back through
+subscriptions, ghosts that the release rules allow are handed to SUMO's drivers (reactive and hybrid
+traffic), and the planner is asked for a new plan at its replanning period. The episode ends at the
+scenario's end once the ego has arrived, or at the end of its time allowance. The metrics and the
+hand-over figures are computed from the recorded trace once the episode ends.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import random
 import sys
 import time
@@ -18,12 +21,23 @@ import numpy as np
 import shapely
 
 from bridge.actors import Actors
-from bridge.metrics import EpisodeTrace, episode_metrics
-from bridge.session import STEP_S, SumoOptions, SumoSession
-from bridge.traffic import nearest_edge, route_edges, traffic_mode
+from bridge.handover import HandoverTrace, handover_figures
+from bridge.metrics import EpisodeTrace, arrived, episode_metrics
+from bridge.release import release_blocker
+from bridge.session import CAR_FOLLOW_MODEL, STEP_S, SumoOptions, SumoSession
+from bridge.traffic import (
+    PARKED_SPEED_MPS,
+    desired_speed_mps,
+    nearest_edge,
+    placement,
+    route_from_lanes,
+    traffic_mode,
+    vehicle_route,
+)
 from planner.plan import Plan, Planner
 from planner.scene import HORIZON_S, StateHistory, build_scene
 from sumo_scenarios.errors import DataError
+from sumo_scenarios.geometry import boxes_overlap, make_boxes
 from sumo_scenarios.recording import Recording, Scenario
 
 
@@ -33,7 +47,12 @@ class EpisodeTimeout(RuntimeError):
 
 @dataclass(frozen=True)
 class EpisodeConfig:
-    """How to run one episode. ``replan_period_s`` must be a multiple of ``dt_s``."""
+    """How to run one episode. ``replan_period_s`` must be a multiple of ``dt_s``.
+
+    ``car_follow_model`` is SUMO's model of the released drivers (IDM by default, with SUMO's default
+    parameters); ``lateral_resolution_m`` turns on SUMO's sublane model at that resolution, so that SUMO's
+    drivers see lateral positions inside a lane (None: one vehicle per lane, SUMO's default).
+    """
 
     traffic: str = "replay"
     seed: int = 0
@@ -43,9 +62,13 @@ class EpisodeConfig:
     fcd_file: Path | None = None
     keep_trace: bool = False
     time_limit_s: float | None = None
+    car_follow_model: str = CAR_FOLLOW_MODEL
+    lateral_resolution_m: float | None = None
 
     def __post_init__(self):
         traffic_mode(self.traffic)
+        if self.lateral_resolution_m is not None and not self.lateral_resolution_m > 0:
+            raise ValueError(f"lateral_resolution_m must be positive, got {self.lateral_resolution_m}")
         ratio = self.replan_period_s / self.dt_s
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
             raise ValueError(f"replan_period_s {self.replan_period_s} must be a positive multiple of dt_s {self.dt_s}")
@@ -67,16 +90,21 @@ class EpisodeResult:
     planner_time_p95_ms: float
     wall_time_s: float
     sim_time_s: float
-    handed_over: int
+    handover: dict
     sumo_collision_steps: int
     sumo_version: str
     trace: EpisodeTrace | None = field(default=None, repr=False)
     plans: tuple[Plan, ...] = field(default=(), repr=False)
 
     def row(self) -> dict:
-        """A flat dict: the identifiers, every metric and the timings (no trace)."""
-        d = {k: v for k, v in asdict(self).items() if k not in ("metrics", "trace", "plans")}
-        return {**d, **self.metrics}
+        """A flat dict: the identifiers, every metric, the hand-over figures and the timings (no trace)."""
+        d = {k: v for k, v in asdict(self).items() if k not in ("metrics", "handover", "trace", "plans")}
+        return {**d, **self.metrics, **self.handover}
+
+    @property
+    def handed_over(self) -> int:
+        """Logged vehicles released to SUMO's drivers."""
+        return int(self.handover["handed_over"])
 
 
 def _seed_everything(seed: int) -> None:
@@ -93,6 +121,39 @@ def _ego_on_lane(ego_states: np.ndarray, scenario: Scenario, recording: Recordin
     return shapely.contains_xy(area, ego_states[:, 0], ego_states[:, 1])
 
 
+def _episode_tracks(recording: Recording, scenario: Scenario, dt: float, t0: float):
+    """The log from ``t0`` to the end of the scenario's allowance (or of the log, if sooner)."""
+    source = recording.root / "log.parquet"
+    full = recording.tracks(dt)
+    log_end_s = full.t0_s + (full.steps - 1) * dt
+    t1 = max(scenario.end_s, min(scenario.end_s + scenario.allowance_s, log_end_s))
+    try:
+        return full.window(t0, t1)
+    except ValueError as exc:
+        raise DataError(source, "t", f"the log to cover scenario {scenario.id!r}", str(exc)) from exc
+
+
+def _expert_states(tracks, ego: int) -> np.ndarray:
+    """The ego's log, held at its last logged pose (speed 0) past the end of its track."""
+    states = tracks.states[ego].copy()
+    last = int(np.flatnonzero(tracks.valid[ego])[-1])
+    states[last + 1:, :3] = states[last, :3]
+    states[last + 1:, 3] = 0.0
+    return states
+
+
+def _conflicts(mode, tracks, k: int, ego_box: np.ndarray, agents: np.ndarray) -> np.ndarray:
+    """Which of ``agents`` the hybrid mode releases at step ``k``: near the ego, or whose log over the
+    next conflict horizon overlaps the ego's actual box."""
+    if mode.conflict_distance_m is None or not len(agents):
+        return np.ones(len(agents), dtype=bool)
+    half = (tracks.sizes[agents, 0] + ego_box[3]) / 2.0
+    near = np.hypot(*(tracks.states[agents, k, :2] - ego_box[:2]).T) - half <= mode.conflict_distance_m
+    ahead = range(k, min(k + int(round(mode.conflict_horizon_s / tracks.dt_s)) + 1, tracks.steps))
+    boxes = np.stack([tracks.boxes(j)[agents] for j in ahead], axis=1)  # (n, H, 5), NaN where absent
+    return near | boxes_overlap(boxes, ego_box).any(axis=1)
+
+
 def run_episode(recording: Recording, scenario: Scenario, planner: Planner, config: EpisodeConfig) -> EpisodeResult:
     """Run ``scenario`` with ``planner`` driving the ego under ``config``'s traffic mode and seed."""
     wall0 = time.perf_counter()
@@ -100,17 +161,15 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
     dt = config.dt_s
     history_steps = int(round(scenario.history_s / dt))
     t0 = scenario.start_s - history_steps * dt
-    last = int(round((scenario.end_s - t0) / dt))
+    end_step = int(round((scenario.end_s - t0) / dt))
     replan_steps = int(round(config.replan_period_s / dt))
     source = recording.root / "log.parquet"
-    try:
-        tracks = recording.tracks(dt).window(t0, scenario.end_s)
-    except ValueError as exc:
-        raise DataError(source, "t", f"the log to cover scenario {scenario.id!r}", str(exc)) from exc
+    tracks = _episode_tracks(recording, scenario, dt, t0)
+    last = tracks.steps - 1
     if scenario.ego_id not in tracks.ids:
         raise DataError(source, "agent_id", f"the ego {scenario.ego_id!r} of scenario {scenario.id!r} in the log")
     ego = tracks.index(scenario.ego_id)
-    if not tracks.valid[ego].all():
+    if not tracks.valid[ego, : end_step + 1].all():
         raise DataError(source, "t", f"the ego {scenario.ego_id!r} logged over the whole episode [{t0:.1f}, {scenario.end_s:.1f}] s")
     roadmap = recording.roadmap
     mode = traffic_mode(config.traffic)
@@ -121,16 +180,24 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
     valid = np.zeros((n, last + 1), dtype=bool)
     in_sumo = np.zeros(n, dtype=bool)
     released = np.zeros(n, dtype=bool)
+    release_step = np.full(n, -1)
     gone = np.zeros(n, dtype=bool)  # released vehicles that SUMO has removed (end of route)
-    drives = np.array([mode.drives(kind) for kind in tracks.kinds]) & (np.arange(n) != ego)
-    routes: dict[int, tuple[str, ...]] = {}
+    detoured = np.zeros(n, dtype=bool)  # routed ghosts whose SUMO route a move off it replaced
+    seen = np.zeros(n, dtype=bool)
+    candidate = np.zeros(n, dtype=bool)  # vehicles SUMO's drivers are to take over
+    desired = np.zeros(n)
+    routes = {ego: route_from_lanes(roadmap, scenario.route_lanes)}
+    expert_states = _expert_states(tracks, ego)
+    expert_xy = expert_states[history_steps: end_step + 1, :2]
     plans: list[Plan] = []
     plan_steps: list[int] = []
     plan_times: list[float] = []
     sumo_collision_steps = 0  # steps at which SUMO's own check saw the ego collide: a cross-check only
     planner.reset(scenario, recording)
     # SUMO's clock runs one step ahead of the log's: what is set before a step shows after it.
-    options = SumoOptions(seed=config.seed, step_s=dt, begin_s=t0, fcd_file=config.fcd_file)
+    extra = () if config.lateral_resolution_m is None else ("--lateral-resolution", f"{config.lateral_resolution_m:g}")
+    options = SumoOptions(seed=config.seed, step_s=dt, begin_s=t0, car_follow_model=config.car_follow_model,
+                          fcd_file=config.fcd_file, extra_args=extra)
     with SumoSession(recording.net_path, options) as session:
         api = session.api
         actors = Actors(api)
@@ -139,44 +206,59 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
             if config.time_limit_s is not None and time.perf_counter() - wall0 > config.time_limit_s:
                 raise EpisodeTimeout(f"episode {scenario.id} ran past its limit of {config.time_limit_s:.0f} s")
             log_valid = tracks.valid[:, k]
-            for a in np.flatnonzero(log_valid & ~in_sumo & ~gone):
-                if drives[a] and a not in routes:
-                    routes[a] = route_edges(roadmap, tracks, a)
-                    drives[a] = bool(routes[a])
-                route = routes[a] if drives[a] else (nearest_edge(roadmap, tracks.kinds[a], tracks.states[a, k]),)
-                actors.add(ids[a], tracks.kinds[a], *tracks.sizes[a], tracks.states[a, k, 3], list(route))
+            ego_state = tracks.states[ego, k] if plan is None else plan.trajectory[min(k - plan_step - 1, plan.trajectory.shape[0] - 1)]
+            present = log_valid.copy()
+            present[ego] = True  # the planner drives the ego past the end of its log
+            for a in np.flatnonzero(present & ~in_sumo & ~gone):
+                if not seen[a] and a != ego and mode.drives(tracks.kinds[a]):
+                    routes[a] = vehicle_route(recording, ids[a], dt)
+                    desired[a] = desired_speed_mps(recording, ids[a], dt)
+                    candidate[a] = bool(routes[a].edges) and desired[a] >= PARKED_SPEED_MPS
+                seen[a] = True
+                state = ego_state if a == ego else tracks.states[a, k]
+                edges = routes[a].edges if a in routes and routes[a].edges else (nearest_edge(roadmap, tracks.kinds[a], state),)
+                actors.add(ids[a], tracks.kinds[a], *tracks.sizes[a], state[3], list(edges))
                 in_sumo[a] = True
-            for a in np.flatnonzero(in_sumo & ~released & ~log_valid):
+            for a in np.flatnonzero(in_sumo & ~released & ~present):
                 actors.remove(ids[a])
                 in_sumo[a] = False
             ghosts = in_sumo & ~released
-            ghosts[ego] = False
-            replayed = np.flatnonzero(ghosts & ~drives)
-            waiting = np.flatnonzero(ghosts & drives)  # vehicles that SUMO will drive, held on their route
+            routed = np.flatnonzero(ghosts & (candidate | (np.arange(n) == ego)))
+            replayed = np.flatnonzero(ghosts & ~candidate & (np.arange(n) != ego))
             actors.move([ids[a] for a in replayed], tracks.states[replayed, k])
-            actors.move([ids[a] for a in waiting], tracks.states[waiting, k], on_route=True)
-            ego_state = tracks.states[ego, k] if plan is None else plan.trajectory[min(k - plan_step - 1, plan.trajectory.shape[0] - 1)]
-            actors.move([ids[ego]], ego_state[None])
+            routed_states = np.stack([ego_state if a == ego else tracks.states[a, k] for a in routed]) if len(routed) else np.zeros((0, 4))
+            where = [placement(roadmap, routes[a], s, tracks.sizes[a, 0]) for a, s in zip(routed, routed_states, strict=True)]
+            actors.move([ids[a] for a in routed], routed_states, on_route=np.array([w == "junction" for w in where], dtype=bool))
             api.simulationStep()
             read_ids, read_states = actors.read()
-            rows = [index[agent_id] for agent_id in read_ids]
-            states[rows, k] = read_states
-            valid[rows, k] = True
+            rows = np.array([index[agent_id] for agent_id in read_ids], dtype=int)
+            sim_states = np.zeros((n, 4))
+            sim_valid = np.zeros(n, dtype=bool)
+            sim_states[rows], sim_valid[rows] = read_states, True
+            # Ghosts are where their log (the ego: its plan) puts them; released vehicles where SUMO drove them.
+            states[:, k], valid[:, k] = tracks.states[:, k], log_valid
+            states[released, k], valid[released, k] = sim_states[released], sim_valid[released]
+            states[ego, k], valid[ego, k] = ego_state, True
             sumo_collision_steps += ids[ego] in api.simulation.getCollidingVehiclesIDList()
+            for a, w in zip(routed, where, strict=True):
+                if w == "off":
+                    detoured[a] = True
+                elif detoured[a] and sim_valid[a] and actors.restore_route(ids[a], routes[a].edges):
+                    detoured[a] = False
             # SUMO removes a vehicle that reaches the end of its route: a released one is gone for good,
             # a ghost whose log goes on (off the end of the net) is added again at the next step.
-            vanished = in_sumo & ~valid[:, k]
+            vanished = in_sumo & ~sim_valid
             in_sumo[vanished] = False
             gone[vanished & released] = True
-            if vanished[ego]:  # the ego drove off the end of the net: it is where it was put
-                states[ego, k] = ego_state
-                valid[ego, k] = True
+            if k >= end_step and (k == last or arrived(expert_xy, ego_state[:2])):
+                last = k
+                break
             if k < history_steps:
                 continue
-            for a in np.flatnonzero(in_sumo & drives & ~released & valid[:, k]):
-                actors.release(ids[a], states[a, k, 3])
-                released[a] = True
-            if k < last and (k - history_steps) % replan_steps == 0:
+            _release(api, actors, mode, tracks, k, ego, ego_state, states[:, k], valid[:, k], sim_states,
+                     in_sumo & candidate & ~released & sim_valid & log_valid & ~detoured, roadmap, desired,
+                     released, release_step)
+            if (k - history_steps) % replan_steps == 0:
                 lo = k - history_steps
                 history = StateHistory(ids, tracks.kinds, states[:, lo: k + 1], tracks.sizes, valid[:, lo: k + 1])
                 scene = build_scene(history, time_s=t0 + k * dt, scenario=scenario, roadmap=roadmap, dt_s=dt)
@@ -187,12 +269,13 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
                 plans.append(plan)
                 plan_steps.append(k)
         sumo_version = session.version
+    states, valid = states[:, : last + 1], valid[:, : last + 1]
     others = np.arange(n) != ego
     trace = EpisodeTrace(
         dt_s=dt,
         ego_states=states[ego],
         ego_size=tracks.sizes[ego],
-        expert_states=tracks.states[ego],
+        expert_states=expert_states[: last + 1],
         agent_ids=tuple(ids[a] for a in np.flatnonzero(others)),
         agent_states=states[others],
         agent_valid=valid[others],
@@ -200,6 +283,8 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
         ego_on_lane=_ego_on_lane(states[ego], scenario, recording),
         plan_steps=tuple(plan_steps),
         plan_candidates=tuple(p.candidates for p in plans),
+        expert_end_step=end_step,
+        agent_release_step=release_step[others],
     )
     # The metrics score the planner's part of the episode: from the take-over step on.
     metrics = episode_metrics(_from_step(trace, history_steps), roadmap.drivable_area)
@@ -217,7 +302,7 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
         planner_time_p95_ms=float(np.percentile(times_ms, 95)),
         wall_time_s=time.perf_counter() - wall0,
         sim_time_s=(last - history_steps) * dt,
-        handed_over=int(released.sum()),
+        handover=handover_figures(_handover_trace(trace, tracks, candidate[others] & valid[others, history_steps:].any(axis=1))),
         sumo_collision_steps=int(sumo_collision_steps),
         sumo_version=sumo_version,
         trace=trace if config.keep_trace else None,
@@ -225,18 +310,54 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
     )
 
 
-def _from_step(trace: EpisodeTrace, start: int) -> EpisodeTrace:
-    """The trace from step ``start`` on, with plan steps re-indexed."""
-    return EpisodeTrace(
+def _release(api, actors: Actors, mode, tracks, k: int, ego: int, ego_state: np.ndarray, now: np.ndarray,
+             now_valid: np.ndarray, sim_states: np.ndarray, waiting: np.ndarray, roadmap, desired: np.ndarray,
+             released: np.ndarray, release_step: np.ndarray) -> None:
+    """Hand to SUMO's drivers the waiting ghosts that the mode's trigger and the release rules allow."""
+    ego_box = make_boxes(*ego_state[:3], *tracks.sizes[ego])
+    agents = np.flatnonzero(waiting)
+    boxes = make_boxes(*now[:, :3].T, *tracks.sizes.T)
+    boxes[~now_valid] = np.nan
+    boxes[ego] = ego_box
+    for a in agents[_conflicts(mode, tracks, k, ego_box, agents)]:
+        others = np.delete(boxes, a, axis=0)
+        if release_blocker(api, tracks.ids[a], tracks.states[a, k], sim_states[a], boxes[a], others, tracks.dt_s):
+            continue
+        limit = roadmap.lanes[api.vehicle.getLaneID(tracks.ids[a])].speed_limit_mps
+        actors.release(tracks.ids[a], tracks.states[a, k, 3], desired[a], max(1.0, desired[a] / limit))
+        released[a] = True
+        release_step[a] = k
+
+
+def _handover_trace(trace: EpisodeTrace, tracks, candidates: np.ndarray) -> HandoverTrace:
+    """The other agents of a trace beside their log, for the hand-over figures (from the take-over on)."""
+    steps = trace.ego_states.shape[0]
+    rows = [tracks.index(a) for a in trace.agent_ids]
+    return HandoverTrace(
         dt_s=trace.dt_s,
+        sim_states=trace.agent_states,
+        sim_valid=trace.agent_valid,
+        log_states=tracks.states[rows, :steps],
+        log_valid=tracks.valid[rows, :steps],
+        sizes=trace.agent_sizes,
+        release_step=trace.agent_release_step,
+        candidates=candidates,
+        ego_boxes=make_boxes(*trace.ego_states[:, :3].T, *trace.ego_size),
+        expert_boxes=make_boxes(*trace.expert_states[:, :3].T, *trace.ego_size),
+    )
+
+
+def _from_step(trace: EpisodeTrace, start: int) -> EpisodeTrace:
+    """The trace from step ``start`` on, with step indices re-indexed."""
+    release = trace.agent_release_step
+    return dataclasses.replace(
+        trace,
         ego_states=trace.ego_states[start:],
-        ego_size=trace.ego_size,
         expert_states=trace.expert_states[start:],
-        agent_ids=trace.agent_ids,
         agent_states=trace.agent_states[:, start:],
         agent_valid=trace.agent_valid[:, start:],
-        agent_sizes=trace.agent_sizes,
         ego_on_lane=trace.ego_on_lane[start:],
         plan_steps=tuple(k - start for k in trace.plan_steps),
-        plan_candidates=trace.plan_candidates,
+        expert_end_step=None if trace.expert_end_step is None else trace.expert_end_step - start,
+        agent_release_step=None if release is None else np.where(release >= 0, release - start, -1),
     )

@@ -31,7 +31,10 @@ class EpisodeTrace:
     ``agent_states`` (A, S, 4), ``agent_valid`` (A, S), ``agent_sizes`` (A, 2); ``ego_states`` (S, 4),
     ``ego_size`` (2,); ``expert_states`` (S, 4) the ego's log over the same steps; ``plan_steps`` (P,)
     the steps at which the planner was called and ``plan_candidates`` their candidates (N, T, 4) each;
-    ``ego_on_lane`` (S,) whether the ego was within its route lanes (for lateral at-fault collisions).
+    ``ego_on_lane`` (S,) whether the ego was within its route lanes (for lateral at-fault collisions);
+    ``expert_end_step`` the step of the expert's end (the scenario's ``end_s``; None: the last step),
+    after which the episode may go on for its time allowance; ``agent_release_step`` (A,) the step at
+    which each agent was handed to SUMO's drivers (-1: never).
     """
 
     dt_s: float
@@ -45,6 +48,14 @@ class EpisodeTrace:
     ego_on_lane: np.ndarray = field(repr=False)
     plan_steps: tuple[int, ...] = ()
     plan_candidates: tuple[np.ndarray, ...] = field(default=(), repr=False)
+    expert_end_step: int | None = None
+    agent_release_step: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def end_step(self) -> int:
+        """The step of the expert's end."""
+        last = self.ego_states.shape[0] - 1
+        return last if self.expert_end_step is None else min(self.expert_end_step, last)
 
 
 def agent_boxes(states: np.ndarray, valid: np.ndarray, sizes: np.ndarray) -> np.ndarray:
@@ -120,13 +131,25 @@ def is_stuck(trace: EpisodeTrace) -> bool:
     return False
 
 
-def progress(trace: EpisodeTrace) -> float:
-    """The ego's arc length along the expert's path at the end over the expert's, clipped to [0, 1]."""
-    path = Polyline.from_points(trace.expert_states[:, :2])
+def arrived(expert_xy: np.ndarray, ego_xy: np.ndarray) -> np.ndarray:
+    """Whether ego positions (..., 2) have arrived at the end of the expert's path (P, 2): progress
+    along it at least SUCCESS_PROGRESS, or within SUCCESS_GOAL_RADIUS_M of its last point."""
+    near = np.linalg.norm(ego_xy - expert_xy[-1], axis=-1) <= SUCCESS_GOAL_RADIUS_M
+    return near | (_path_fraction(expert_xy, ego_xy) >= SUCCESS_PROGRESS)
+
+
+def _path_fraction(expert_xy: np.ndarray, ego_xy: np.ndarray) -> np.ndarray:
+    """Arc length of ``ego_xy`` (..., 2) along the expert's path (P, 2) over its length, in [0, 1]."""
+    path = Polyline.from_points(expert_xy)
     if path.length_m <= 1e-6:
-        return 1.0
-    s = float(path.project(trace.ego_states[-1, :2]))
-    return float(np.clip(s / path.length_m, 0.0, 1.0))
+        return np.ones(np.shape(ego_xy)[:-1])
+    return np.clip(path.project(ego_xy) / path.length_m, 0.0, 1.0)
+
+
+def progress(trace: EpisodeTrace) -> float:
+    """The ego's arc length along the expert's path at the expert's end over the expert's, in [0, 1]."""
+    expert_xy = trace.expert_states[: trace.end_step + 1, :2]
+    return float(_path_fraction(expert_xy, trace.ego_states[trace.end_step, :2]))
 
 
 def distance_driven(trace: EpisodeTrace) -> float:
@@ -188,8 +211,9 @@ def episode_metrics(trace: EpisodeTrace, drivable_area) -> dict[str, float | int
     hits = collisions(trace)
     off = offroad_steps(trace, drivable_area)
     prog = progress(trace)
-    near_goal = bool(np.linalg.norm(trace.ego_states[-1, :2] - trace.expert_states[-1, :2]) <= SUCCESS_GOAL_RADIUS_M)
     collided = bool(hits)
+    stuck = is_stuck(trace)
+    arrival = arrived(trace.expert_states[: trace.end_step + 1, :2], trace.ego_states[:, :2])
     return {
         "collision": collided,
         "collisions": len(hits),
@@ -198,9 +222,10 @@ def episode_metrics(trace: EpisodeTrace, drivable_area) -> dict[str, float | int
         "first_collision_step": hits[0].step if hits else -1,
         "offroad": bool(off.any()),
         "offroad_steps": int(off.sum()),
-        "stuck": is_stuck(trace),
+        "stuck": stuck,
         "progress": prog,
-        "success": (prog >= SUCCESS_PROGRESS or near_goal) and not collided,
+        "arrival_step": int(np.argmax(arrival)) if arrival.any() else -1,
+        "success": bool(arrival.any()) and not (collided or off.any() or stuck),
         "distance_m": distance_driven(trace),
         "risk_factor": risk_factor(trace),
     }

@@ -1,31 +1,59 @@
-"""Traffic modes, swapped by name: who drives the logged agents once the planner takes the ego."""
+"""Traffic modes, swapped by name, and the routes SUMO's drivers follow once they take a vehicle over.
+
+A route is a sequence of normal edges (SUMO's routes hold no junction lanes): the edges of the
+vehicle's whole logged track, map-matched, with the edges before and after any junction lane the
+track starts or ends on, extended along the lane graph ``ROUTE_EXTENSION_M`` past the log (as nuPlan
+extends its agents' routes), so that SUMO removes a vehicle only where the net truly ends.
+"""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from sumo_scenarios.log import VEHICLE_KINDS
+from sumo_scenarios.roadmap import RoadMap
 from sumo_scenarios.route import match_lanes
-from sumo_scenarios.tracks import Tracks
+from sumo_scenarios.sumo_frame import centre_to_front
+
+ROUTE_EXTENSION_M = 300.0
+"""How far past the end of its log a vehicle's route goes on along the lane graph (straightest successor)."""
+ON_ROUTE_RADIUS_M = 1.0
+"""A front bumper within this distance of a route lane's centre line is on that lane."""
+PARKED_SPEED_MPS = 0.5
+"""A vehicle never faster than this over its whole log is parked: it stays replayed."""
 
 
 @dataclass(frozen=True)
 class TrafficMode:
-    """``replay``: every agent follows its log. ``reactive``: logged vehicles are handed to SUMO's
-    drivers (IDM by default) at their logged state; pedestrians and bicycles stay replayed."""
+    """Who drives the logged vehicles once the planner takes the ego.
+
+    ``replay``: every agent follows its log. ``reactive``: logged vehicles are handed to SUMO's drivers
+    as soon as the release rules allow (bridge/episode.py). ``hybrid``: a vehicle follows its log until
+    the ego comes within ``conflict_distance_m`` of it (or its log in the next ``conflict_horizon_s``
+    would overlap the ego's actual box), then it is released under the same rules. Pedestrians and
+    bicycles stay replayed in every mode.
+    """
 
     name: str
     sumo_driven_kinds: frozenset[str]
+    conflict_distance_m: float | None = None
+    conflict_horizon_s: float = 1.0
 
     def drives(self, kind: str) -> bool:
         return kind in self.sumo_driven_kinds
 
 
+HYBRID_CONFLICT_DISTANCE_M = 20.0
+"""The hybrid mode releases a vehicle whose box comes this close to the ego's (centre distance minus
+both half lengths)."""
+
 TRAFFIC_MODES = {
     "replay": TrafficMode("replay", frozenset()),
     "reactive": TrafficMode("reactive", frozenset(VEHICLE_KINDS)),
+    "hybrid": TrafficMode("hybrid", frozenset(VEHICLE_KINDS), conflict_distance_m=HYBRID_CONFLICT_DISTANCE_M),
 }
 
 
@@ -36,15 +64,129 @@ def traffic_mode(name: str) -> TrafficMode:
         raise ValueError(f"unknown traffic mode {name!r}; known: {', '.join(TRAFFIC_MODES)}") from None
 
 
-def route_edges(roadmap, tracks: Tracks, agent: int) -> tuple[str, ...]:
-    """The normal edges of an agent's map-matched logged path (empty when it does not match)."""
-    valid = tracks.valid[agent]
-    states = tracks.states[agent, valid]
-    if len(states) < 2:
-        return ()
-    lanes = match_lanes(roadmap, states[:, :2], states[:, 2])
+@dataclass(frozen=True)
+class Route:
+    """A SUMO route (normal edges) and the lanes that lie on it: every lane of its edges (``edge_lanes``)
+    and the junction lanes that connect one of its edges to the next (``junction_lanes``)."""
+
+    edges: tuple[str, ...]
+    edge_lanes: frozenset[str]
+    junction_lanes: frozenset[str]
+
+
+@functools.lru_cache(maxsize=16)
+def _junction_ends(roadmap: RoadMap) -> dict[str, tuple[str, str]]:
+    """For each junction lane, the normal edges it leads from and to (through chains of junction lanes)."""
+    into: dict[str, str] = {}
+    for lane in roadmap.lanes.values():
+        for succ in lane.successors:
+            if succ in roadmap.lanes and roadmap.lanes[succ].internal:
+                into.setdefault(succ, lane.id)
+
+    def walk(lane_id: str, step) -> str | None:
+        seen = set()
+        while lane_id in roadmap.lanes and roadmap.lanes[lane_id].internal and lane_id not in seen:
+            seen.add(lane_id)
+            lane_id = step(lane_id)
+            if lane_id is None:
+                return None
+        lane = roadmap.lanes.get(lane_id)
+        return None if lane is None or lane.internal else lane.edge_id
+
+    def forward(lane_id: str) -> str | None:
+        succ = roadmap.lanes[lane_id].successors
+        return succ[0] if succ else None
+
+    out = {}
+    for lane_id in into:
+        a, b = walk(lane_id, into.get), walk(lane_id, forward)
+        if a is not None and b is not None:
+            out[lane_id] = (a, b)
+    return out
+
+
+def _straightest(roadmap: RoadMap, lane_id: str) -> str | None:
+    """The successor of a lane that turns least (the next lane of the road ahead), or None."""
+    lane = roadmap.lanes[lane_id]
+    succ = [s for s in lane.successors if s in roadmap.lanes and roadmap.lanes[s].drivable]
+    if not succ:
+        return None
+    d = lane.shape[-1] - lane.shape[-2]
+    heading = np.arctan2(d[1], d[0])
+
+    def turn(s: str) -> float:
+        shape = roadmap.lanes[s].shape
+        e = shape[-1] - shape[0]
+        return abs(float(np.angle(np.exp(1j * (np.arctan2(e[1], e[0]) - heading)))))
+
+    return min(succ, key=lambda s: (turn(s), s))
+
+
+def route_from_lanes(roadmap: RoadMap, lanes: tuple[str, ...]) -> Route:
+    """The route of a matched lane sequence: its normal edges, the edge before a junction lane it starts
+    on, and ROUTE_EXTENSION_M more along the lane graph past its last lane (empty for no lanes)."""
+    if not lanes:
+        return Route((), frozenset(), frozenset())
+    ends = _junction_ends(roadmap)
     edges = [roadmap.lanes[lane].edge_id for lane in lanes if not roadmap.lanes[lane].internal]
-    return tuple(dict.fromkeys(edges))
+    if roadmap.lanes[lanes[0]].internal and lanes[0] in ends:
+        edges.insert(0, ends[lanes[0]][0])
+    lane_id, ahead = lanes[-1], 0.0
+    seen = set(edges)
+    while ahead < ROUTE_EXTENSION_M:
+        lane_id = _straightest(roadmap, lane_id)
+        if lane_id is None:
+            break
+        lane = roadmap.lanes[lane_id]
+        ahead += lane.length_m
+        if not lane.internal:
+            if lane.edge_id in seen:  # a loop: the road ahead is already on the route
+                break
+            edges.append(lane.edge_id)
+            seen.add(lane.edge_id)
+    edges = list(dict.fromkeys(edges))
+    pairs = set(zip(edges, edges[1:], strict=False))
+    edge_set = set(edges)
+    edge_lanes = frozenset(lane.id for lane in roadmap.lanes.values() if not lane.internal and lane.edge_id in edge_set)
+    junction_lanes = frozenset(lane for lane, pair in ends.items() if pair in pairs)
+    return Route(tuple(edges), edge_lanes, junction_lanes)
+
+
+_ROUTES: dict[tuple[str, int, str, float], Route] = {}
+
+
+def vehicle_route(recording, agent_id: str, dt_s: float) -> Route:
+    """The route of a logged vehicle from its whole track in the recording (empty when it does not
+    map-match), cached per log file version and vehicle: every episode of the recording uses it."""
+    log_path = recording.root / "log.parquet"
+    key = (str(log_path), log_path.stat().st_mtime_ns, agent_id, dt_s)
+    if key not in _ROUTES:
+        tracks = recording.tracks(dt_s)
+        a = tracks.index(agent_id)
+        states = tracks.states[a, tracks.valid[a]]
+        lanes = match_lanes(recording.roadmap, states[:, :2], states[:, 2]) if len(states) >= 2 else ()
+        _ROUTES[key] = route_from_lanes(recording.roadmap, lanes)
+    return _ROUTES[key]
+
+
+def desired_speed_mps(recording, agent_id: str, dt_s: float) -> float:
+    """A vehicle's own desired speed: the highest speed of its whole logged track."""
+    tracks = recording.tracks(dt_s)
+    a = tracks.index(agent_id)
+    return float(tracks.states[a, tracks.valid[a], 3].max())
+
+
+def placement(roadmap: RoadMap, route: Route, state: np.ndarray, length_m: float) -> str:
+    """Where a vehicle at box-centre ``state`` is with respect to its route, judged at its front bumper
+    (the point SUMO maps): "edge" (on a lane of a route edge), "junction" (on a junction lane between
+    two route edges) or "off"."""
+    fx, fy = centre_to_front(state[0], state[1], state[2], length_m)
+    near = {lane.id for lane in roadmap.lanes_near(float(fx), float(fy), ON_ROUTE_RADIUS_M)}
+    if near & route.edge_lanes:
+        return "edge"
+    if near & route.junction_lanes:
+        return "junction"
+    return "off"
 
 
 def nearest_edge(roadmap, kind: str, xy: np.ndarray) -> str:

@@ -51,6 +51,10 @@ class RecordingMeta:
             raise DataError(None, "frame_rate_hz", "a positive frame rate", repr(self.frame_rate_hz))
 
 
+ALLOWANCE_FRACTION = 0.25
+ALLOWANCE_MIN_S = 2.0
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One closed-loop episode's definition: the ego, its time window and its goal.
@@ -73,6 +77,12 @@ class Scenario:
     @property
     def duration_s(self) -> float:
         return self.end_s - self.start_s
+
+    @property
+    def allowance_s(self) -> float:
+        """How long after ``end_s`` the ego may still arrive (a planner a little slower than the expert
+        succeeds): ALLOWANCE_FRACTION of the episode, at least ALLOWANCE_MIN_S."""
+        return max(ALLOWANCE_MIN_S, ALLOWANCE_FRACTION * self.duration_s)
 
     @staticmethod
     def from_dict(d: dict, source: str | Path = "<scenario>") -> Scenario:

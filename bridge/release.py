@@ -1,0 +1,48 @@
+"""When a ghost may be handed to SUMO's driver: release rules after nuPlan's IDM agents.
+
+A vehicle is released only where SUMO can hold it as it is: at its exact logged pose, on a normal
+lane of its route (never inside a junction, where netconvert's guessed priorities would replace what
+the humans did), with its box free of every other box (the ego's included), and with a gap to its
+leader that the car-following model accepts without braking harder than the vehicle's own
+deceleration. Otherwise it stays replayed and is tried again at the next step.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+import numpy as np
+
+from sumo_scenarios.geometry import boxes_overlap
+
+RELEASE_POSE_TOLERANCE_M = 0.1
+"""SUMO's copy of the ghost must be this close to its logged pose to be released."""
+LEADER_LOOKAHEAD_M = 100.0
+"""How far ahead the leader is looked for."""
+
+
+def release_blocker(api: ModuleType, agent_id: str, log_state: np.ndarray, sim_state: np.ndarray,
+                    box: np.ndarray, other_boxes: np.ndarray, dt_s: float) -> str | None:
+    """Why the ghost ``agent_id`` cannot be released now, or None when it can.
+
+    ``log_state`` and ``sim_state`` are its logged and simulated ``[x, y, heading, speed]``, ``box`` its
+    logged box and ``other_boxes`` (n, 5) every other agent's box now (NaN rows are ignored).
+    """
+    if np.hypot(*(sim_state[:2] - log_state[:2])) > RELEASE_POSE_TOLERANCE_M:
+        return "pose"
+    vehicle = api.vehicle
+    if vehicle.getLaneID(agent_id).startswith(":"):  # SUMO's junction lanes
+        return "junction"
+    if boxes_overlap(box[None], other_boxes).any():
+        return "occupied"
+    leader = vehicle.getLeader(agent_id, LEADER_LOOKAHEAD_M)
+    if leader and leader[0]:
+        leader_id, gap_m = leader
+        if gap_m < 0.0:  # closer than the model's minimum gap
+            return "gap"
+        speed = float(log_state[3])
+        follow = vehicle.getFollowSpeed(agent_id, speed, gap_m, vehicle.getSpeed(leader_id),
+                                        vehicle.getDecel(leader_id), leader_id)
+        if follow < speed - vehicle.getDecel(agent_id) * dt_s - 1e-6:
+            return "gap"
+    return None
