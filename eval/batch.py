@@ -35,6 +35,8 @@ from eval.store import EpisodeSteps, ResultsStore
 from sumo_scenarios.errors import DataError, require_file
 
 TRAFFIC_MODES = tuple(_TRAFFIC)
+DEFAULT_TRAFFIC = ("replay", "reactive")
+"""The modes a batch runs unless told: the paper's two; ``hybrid`` is asked for by name."""
 DEFAULT_TIME_LIMIT_S = 600.0
 """Wall-clock limit of one episode; the bundled scenarios take a second or less."""
 HARD_TIMEOUT_GRACE_S = 60.0
@@ -216,7 +218,7 @@ class BatchConfig:
 
     scenarios: str
     planners: tuple[PlannerSpec, ...]
-    traffic: tuple[str, ...] = TRAFFIC_MODES
+    traffic: tuple[str, ...] = DEFAULT_TRAFFIC
     seeds: tuple[int, ...] = (0,)
     time_limit_s: float | None = DEFAULT_TIME_LIMIT_S
     replan_period_s: float = STEP_S

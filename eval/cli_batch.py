@@ -117,7 +117,7 @@ def register(sub) -> None:
     ev.add_argument("--scenarios", required=True, help="selection: FAMILY[:SPLIT][:N], scenario ids, comma-separated")
     ev.add_argument("--planners", default="pdm", help="comma-separated planner specs: NAME, NAME(OPTION=VALUE,...) or "
                     "learned:CHECKPOINT_NAME with --checkpoint CHECKPOINT_NAME=PATH")
-    ev.add_argument("--traffic", default="replay,reactive", help="replay, reactive or both (comma-separated)")
+    ev.add_argument("--traffic", default="replay,reactive", help="replay, reactive, hybrid (comma-separated)")
     ev.add_argument("--seeds", default="0", help="e.g. 0-4 or 0,3,7")
     ev.add_argument("--workers", type=int, default=1, help="parallel episodes (process or ray backend)")
     ev.add_argument("--backend", choices=BACKENDS, default=None,

@@ -8,7 +8,7 @@ from pathlib import Path
 
 DEMO_PLANNERS = ("expert", "constant-velocity", "idm", "pdm")
 DEMO_SELECTION = "ind:test:10,trafficjams:test:10"
-TRAFFIC_MODES = ("replay", "reactive")
+TRAFFIC_MODES = ("replay", "reactive", "hybrid")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
