@@ -62,8 +62,12 @@ class Actors:
         return type_id
 
     def add(self, agent_id: str, kind: str, length_m: float, width_m: float, speed_mps: float,
-            route_edges: list[str]) -> None:
-        """Create an agent as a ghost on ``route_edges`` (its matched route, or any edge for a ghost)."""
+            route_edges: list[str], max_speed_mps: float) -> None:
+        """Create an agent as a ghost on ``route_edges`` (its matched route, or any edge for a ghost).
+
+        ``max_speed_mps`` is the fastest it will go: SUMO's drivers accept gaps at junctions by how
+        fast a foe could arrive, which for a ghost left at the vehicle type's 55 m/s is far too soon.
+        """
         api = self.api
         route_id = f"conplan_r{self._route_count}"
         self._route_count += 1
@@ -72,6 +76,7 @@ class Actors:
                         departSpeed=f"{max(speed_mps, 0.0):.3f}")
         api.vehicle.setLength(agent_id, float(length_m))
         api.vehicle.setWidth(agent_id, float(width_m))
+        self.set_max_speed(agent_id, max_speed_mps)
         api.vehicle.setSpeedMode(agent_id, GHOST_SPEED_MODE)
         api.vehicle.setLaneChangeMode(agent_id, GHOST_LANE_CHANGE_MODE)
         api.vehicle.subscribe(agent_id, self._vars)
@@ -94,6 +99,10 @@ class Actors:
             move_to(agent_id, "", 0, x, y, angle, k)
             set_speed(agent_id, speed)
 
+    def set_max_speed(self, agent_id: str, max_speed_mps: float) -> None:
+        """Tell SUMO how fast a ghost may go (at least 0.1 m/s: SUMO needs a positive maximum)."""
+        self.api.vehicle.setMaxSpeed(agent_id, max(float(max_speed_mps), 0.1))
+
     def restore_route(self, agent_id: str, route_edges: tuple[str, ...]) -> bool:
         """Give a ghost back its route from the edge it is on (after a detour replaced it); False when
         that edge is not on the route."""
@@ -107,7 +116,7 @@ class Actors:
         """Hand a ghost to SUMO's driver model, keeping its current speed; it then drives at most at
         ``desired_speed_mps``, and at ``speed_factor`` times a lane's limit (fixed: no random factor)."""
         vehicle = self.api.vehicle
-        vehicle.setMaxSpeed(agent_id, float(desired_speed_mps))
+        self.set_max_speed(agent_id, desired_speed_mps)
         vehicle.setSpeedFactor(agent_id, float(speed_factor))
         vehicle.setSpeedMode(agent_id, DRIVER_SPEED_MODE)
         vehicle.setLaneChangeMode(agent_id, DRIVER_LANE_CHANGE_MODE)

@@ -210,15 +210,19 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
             present = log_valid.copy()
             present[ego] = True  # the planner drives the ego past the end of its log
             for a in np.flatnonzero(present & ~in_sumo & ~gone):
-                if not seen[a] and a != ego and mode.drives(tracks.kinds[a]):
-                    routes[a] = vehicle_route(recording, ids[a], dt)
+                if not seen[a]:
                     desired[a] = desired_speed_mps(recording, ids[a], dt)
-                    candidate[a] = bool(routes[a].edges) and desired[a] >= PARKED_SPEED_MPS
+                    if a != ego and mode.drives(tracks.kinds[a]):
+                        routes[a] = vehicle_route(recording, ids[a], dt)
+                        candidate[a] = bool(routes[a].edges) and desired[a] >= PARKED_SPEED_MPS
                 seen[a] = True
                 state = ego_state if a == ego else tracks.states[a, k]
                 edges = routes[a].edges if a in routes and routes[a].edges else (nearest_edge(roadmap, tracks.kinds[a], state),)
-                actors.add(ids[a], tracks.kinds[a], *tracks.sizes[a], state[3], list(edges))
+                actors.add(ids[a], tracks.kinds[a], *tracks.sizes[a], state[3], list(edges), max(desired[a], state[3]))
                 in_sumo[a] = True
+            if ego_state[3] > desired[ego]:  # the planner drives the ego faster than SUMO was told
+                desired[ego] = ego_state[3]
+                actors.set_max_speed(ids[ego], desired[ego])
             for a in np.flatnonzero(in_sumo & ~released & ~present):
                 actors.remove(ids[a])
                 in_sumo[a] = False
@@ -265,6 +269,8 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
                 tp = time.perf_counter()
                 plan = planner.plan(scene)
                 plan_times.append(time.perf_counter() - tp)
+                desired[ego] = max(float(plan.trajectory[:, 3].max()), ego_state[3])
+                actors.set_max_speed(ids[ego], desired[ego])
                 plan_step = k
                 plans.append(plan)
                 plan_steps.append(k)

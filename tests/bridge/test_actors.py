@@ -16,7 +16,7 @@ def test_sumo_reports_the_logged_box_centre(tiny_net, heading_deg):
         actors = Actors(session.api)
         ids = [f"a{i}" for i in range(len(places))]
         for i, agent_id in enumerate(ids):
-            actors.add(agent_id, "car" if i else "truck", 4.5 + 3 * (i == 0), 1.8, 5.0, ["W2C"])
+            actors.add(agent_id, "car" if i else "truck", 4.5 + 3 * (i == 0), 1.8, 5.0, ["W2C"], 5.0)
         states = np.column_stack([places, np.full(len(places), heading), np.full(len(places), 5.0)])
         for _ in range(3):
             actors.move(ids, states)

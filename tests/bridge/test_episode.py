@@ -117,3 +117,31 @@ def test_log_without_a_column_names_the_file_and_the_column(follower_recording):
     pd.read_parquet(path).drop(columns=["heading"]).to_parquet(path)
     with pytest.raises(DataError, match=r"log\.parquet.*'heading'"):
         _ = load_recording(follower_recording.root).log
+
+
+def test_pdm_arriving_a_second_after_the_expert_is_a_success(tmp_path, tiny_net, eastbound_lane_y):
+    # The expert drives at 18 m/s on a 13.89 m/s road; pdm keeps to the limit and arrives about 1 s
+    # after the expert's end, inside the allowance of max(2 s, 25 % of 7 s).
+    from planner.registry import make_planner
+
+    rows = straight_track("ego", -110.0, eastbound_lane_y, 18.0, 12.0)
+    rec = make_recording(tmp_path / "rec", tiny_net, rows, end_s=8.0)
+    scenario = rec.scenarios[0]
+    result = run_episode(rec, scenario, make_planner("pdm"), EpisodeConfig())
+    m = result.metrics
+    end_step = int(round(scenario.duration_s / 0.1))
+    assert m["progress"] < 0.95  # behind the expert at its end: no success by the old rule
+    assert 0.8 <= (m["arrival_step"] - end_step) * 0.1 <= 1.2
+    assert m["success"]
+    assert result.steps == m["arrival_step"]  # the episode ends on arrival
+
+
+def test_arriving_after_the_allowance_is_no_success(tmp_path, tiny_net, eastbound_lane_y):
+    from planner.registry import make_planner
+
+    rows = straight_track("ego", -110.0, eastbound_lane_y, 28.0, 8.0)  # twice the limit
+    rec = make_recording(tmp_path / "rec", tiny_net, rows, end_s=7.0)
+    scenario = rec.scenarios[0]
+    result = run_episode(rec, scenario, make_planner("pdm"), EpisodeConfig())
+    assert not result.metrics["success"] and result.metrics["arrival_step"] == -1
+    assert result.sim_time_s == pytest.approx(scenario.duration_s + scenario.allowance_s - 1.0)  # log ends at 8 s

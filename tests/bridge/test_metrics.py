@@ -1,5 +1,7 @@
 """Metrics on hand-built traces: straight lines at constant speed, so every answer is arithmetic."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import shapely
@@ -91,3 +93,30 @@ def test_risk_factor_counts_candidates_that_hit_what_the_agents_did():
     cands = np.stack([go, stay, swerve, go])
     t = trace(ego, agents=[agent], plans=[(0, cands)])
     assert risk_factor(t) == pytest.approx(0.5)
+
+
+def test_arriving_within_the_allowance_is_success_and_progress_is_taken_at_the_expert_end():
+    # The expert drives 80 m in 8 s (80 steps) and stops; the ego at 8 m/s has 95 % of the path (76 m)
+    # at step 95, inside an allowance that runs to step 120.
+    expert = line(0.0, 10.0, 121)
+    expert[81:, :2], expert[81:, 3] = expert[80, :2], 0.0
+    ego = line(0.0, 8.0, 121)
+    t = dataclasses.replace(trace(ego, expert), expert_end_step=80)
+    m = episode_metrics(t, ROAD)
+    assert m["progress"] == pytest.approx(0.8)  # 64 m of 80 at the expert's end
+    assert m["success"] and m["arrival_step"] == 95
+
+
+def test_not_arriving_within_the_allowance_is_no_success():
+    expert = line(0.0, 10.0, 101)
+    expert[81:, :2], expert[81:, 3] = expert[80, :2], 0.0
+    ego = line(0.0, 5.0, 101)  # 50 m by the end of the allowance
+    m = episode_metrics(dataclasses.replace(trace(ego, expert), expert_end_step=80), ROAD)
+    assert not m["success"] and m["arrival_step"] == -1
+
+
+def test_arriving_off_road_is_no_success():
+    ego = line(0.0, 10.0, 50, y=4.5)  # a corner 0.4 m past the road's edge all the way
+    m = episode_metrics(trace(ego, line(0.0, 10.0, 50)), ROAD)
+    assert m["offroad"] and m["arrival_step"] >= 0  # it arrived, off the road
+    assert not m["success"]
