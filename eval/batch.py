@@ -31,6 +31,7 @@ import pandas as pd
 
 from bridge.session import STEP_S
 from bridge.traffic import TRAFFIC_MODES as _TRAFFIC
+from eval.cli_args import MAX_SEED
 from eval.store import EpisodeSteps, ResultsStore
 from sumo_scenarios.errors import DataError, require_file
 
@@ -43,6 +44,8 @@ HARD_TIMEOUT_GRACE_S = 60.0
 """How long past its time limit a process worker may go (the limit is checked between steps) before it
 is taken to be stuck inside SUMO and killed."""
 BACKENDS = ("sequential", "process", "ray")
+MAX_SEEDS = 10_000
+"""Seeds of one range: more episodes than any batch runs, few enough to list."""
 _SAFE_KEY_CHARS = re.compile(r"[^A-Za-z0-9._@=+-]")
 _PLANNER_SPEC = re.compile(r"^(?P<name>[a-z][a-z-]*)(?::(?P<ref>[A-Za-z0-9_.+-]+))?(?:\((?P<options>[^()]*)\))?$")
 PLANNER_SPEC_HELP = ("NAME, NAME(OPTION=VALUE,...) or learned:CHECKPOINT_NAME (with --checkpoint "
@@ -134,6 +137,31 @@ def parse_planner(text: str, checkpoints: dict[str, str] | None = None) -> Plann
     return PlannerSpec(label, name, tuple(sorted(options.items())), checkpoint, digest)
 
 
+def check_planner(spec: PlannerSpec) -> None:
+    """Refuse, before any episode runs, a spec whose planner cannot be made: an unknown name or option,
+    or a checkpoint that fails its checks (planner.checkpoint). Learned planners are not built here:
+    that would set this process's torch threads (planner.learned)."""
+    import inspect
+
+    from planner.registry import PLANNERS
+
+    if spec.name not in PLANNERS:
+        raise DataError("--planners", spec.label, f"a planner among {', '.join(PLANNERS)}", repr(spec.name))
+    try:
+        if spec.name == "learned":
+            from planner.checkpoint import load_checkpoint
+            from planner.learned import LearnedPlanner
+
+            inspect.signature(LearnedPlanner).bind(checkpoint=spec.checkpoint, **dict(spec.options))
+            load_checkpoint(spec.checkpoint)
+        else:
+            spec.make()
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, DataError):
+            raise
+        raise DataError("--planners", spec.label, "options that the planner takes", str(exc)) from exc
+
+
 def parse_planners(text: str, checkpoints: dict[str, str] | None = None) -> tuple[PlannerSpec, ...]:
     """Comma-separated planner specs (commas inside an option list stay with it)."""
     specs = tuple(parse_planner(item, checkpoints) for item in split_top_level(text))
@@ -158,8 +186,10 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     seeds: set[int] = set()
     for item in split_top_level(text):
         lo, sep, hi = item.partition("-")
-        if not lo.isdigit() or (sep and not hi.isdigit()) or (sep and int(hi) < int(lo)):
-            raise DataError("--seeds", None, "seeds as N, A-B (A <= B) or a comma-separated list of them", repr(item))
+        if (not lo.isdigit() or (sep and not hi.isdigit()) or (sep and int(hi) < int(lo))
+                or int(hi if sep else lo) > MAX_SEED or (sep and int(hi) - int(lo) >= MAX_SEEDS)):
+            raise DataError("--seeds", None, f"seeds from 0 to {MAX_SEED} as N, A-B (A <= B, at most {MAX_SEEDS}) "
+                            "or a comma-separated list of them", repr(item))
         seeds.update(range(int(lo), int(hi if sep else lo) + 1))
     if not seeds:
         raise DataError("--seeds", None, "at least one seed", repr(text))
@@ -367,21 +397,24 @@ _READY = "ready"
 
 
 def _worker_loop(conn) -> None:
-    """A process worker: run (index, fn, item) tasks from the pipe until it closes or sends None."""
-    conn.send(_READY)
-    while True:
-        try:
-            task = conn.recv()
-        except EOFError:
-            return
-        if task is None:
-            return
-        index, fn, item = task
-        try:
-            out = (index, fn(item), "", "")
-        except Exception as exc:
-            out = (index, None, type(exc).__name__, str(exc))
-        conn.send(out)
+    """A process worker: run (index, fn, item) tasks from the pipe until it closes or sends None.
+
+    It ignores SIGINT (a Ctrl-C reaches the whole process group: the parent decides, and kills busy
+    workers) and leaves quietly when the parent has gone (a closed pipe)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        conn.send(_READY)
+        while (task := conn.recv()) is not None:
+            index, fn, item = task
+            try:
+                out = (index, fn(item), "", "")
+            except Exception as exc:
+                out = (index, None, type(exc).__name__, str(exc))
+            conn.send(out)
+    except (EOFError, OSError):  # BrokenPipeError included
+        return
 
 
 class _Worker:
@@ -595,12 +628,9 @@ class RunOptions:
             raise ValueError(f"workers must be at least 1, got {self.workers}")
 
 
-def _check_resumable(store: ResultsStore, config: BatchConfig, options: RunOptions, finished: dict) -> None:
+def _check_resumable(store: ResultsStore, config: BatchConfig, finished: dict) -> None:
     if not finished:
         return
-    if not options.resume:
-        raise DataError(store.root, None, "an empty results directory, or --resume to continue this one",
-                        f"{len(finished)} finished episodes")
     before = store.read_config().get("batch", {}).get("replan_period_s", config.replan_period_s)
     if before != config.replan_period_s:  # it changes every result: the old and new rows would not compare
         raise DataError(store.config_path, "batch.replan_period_s", "the same replan period to resume",
@@ -626,9 +656,12 @@ def run_batch(config: BatchConfig, out_dir: str | Path, options: RunOptions = Ru
     from tqdm import tqdm
 
     store = ResultsStore(out_dir)
+    store.prepare_run(options.resume)
+    for planner in config.planners:
+        check_planner(planner)
     specs = episode_specs(config)
     finished = store.finished()
-    _check_resumable(store, config, options, finished)
+    _check_resumable(store, config, finished)
     previous = store.read_config().get("episodes", {}) if options.resume else {}
     todo = [s for s in specs if s.key not in finished or _other_checkpoint(previous.get(s.key), s)
             or (options.retry_errors and finished[s.key] == "error")]

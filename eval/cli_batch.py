@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+from eval import cli_args
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
@@ -19,8 +22,16 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         parse_traffic,
         run_batch,
     )
+    from sumo_scenarios.errors import DataError
 
     time_limit_s = DEFAULT_TIME_LIMIT_S if args.time_limit is None else args.time_limit
+    backend = args.backend or default_backend(args.workers)
+    if backend == "ray":
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            raise DataError("--backend", None, "Ray installed for the ray backend (pip install 'conplan[distributed]')",
+                            "no module ray")
     config = BatchConfig(
         scenarios=args.scenarios,
         planners=parse_planners(args.planners, parse_checkpoints(args.checkpoint)),
@@ -31,7 +42,6 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         keep_steps=args.steps,
         cache=str(args.cache) if args.cache is not None else None,
     )
-    backend = args.backend or default_backend(args.workers)
     options = RunOptions(backend=backend, workers=args.workers, ray_address=args.ray_address, resume=args.resume,
                          retry_errors=args.retry_errors)
     rows = run_batch(config, args.out, options)
@@ -40,6 +50,11 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     errors = int((rows["status"] != "ok").sum())
     print(f"{len(rows)} episodes ({errors} errors) in {args.out}/episodes.parquet; "
           f"tables in {args.out}/table.md and table.csv")
+    if len(rows) and errors == len(rows):
+        first = rows.iloc[0]
+        print(f"conplan: error: every episode failed; the first, {first['key']}: {first['error_type']}: "
+              f"{first['error']}", file=sys.stderr)
+        return cli_args.EXIT_FAILED
     return 0
 
 
@@ -119,18 +134,19 @@ def register(sub) -> None:
                     "learned:CHECKPOINT_NAME with --checkpoint CHECKPOINT_NAME=PATH")
     ev.add_argument("--traffic", default="replay,reactive", help="replay, reactive, hybrid (comma-separated)")
     ev.add_argument("--seeds", default="0", help="e.g. 0-4 or 0,3,7")
-    ev.add_argument("--workers", type=int, default=1, help="parallel episodes (process or ray backend)")
+    ev.add_argument("--workers", type=cli_args.at_least(1), default=1, help="parallel episodes (process or ray backend)")
     ev.add_argument("--backend", choices=BACKENDS, default=None,
                     help="default: sequential with one worker, process with more")
     ev.add_argument("--ray-address", default=None, help="an existing Ray cluster (e.g. auto); default: a local Ray")
-    ev.add_argument("--out", type=Path, required=True, help="results directory")
+    ev.add_argument("--out", type=cli_args.output_dir, required=True, help="results directory")
     ev.add_argument("--resume", action="store_true", help="continue DIR, skipping the episodes it holds")
     ev.add_argument("--retry-errors", action="store_true", help="with --resume: run error rows again")
-    ev.add_argument("--time-limit", type=float, default=None,
+    ev.add_argument("--time-limit", type=cli_args.time_limit, default=None,
                     help="wall-clock seconds per episode (default 600, 0: none); past it the episode is an error row")
     ev.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
                     help="checkpoint of planner learned:NAME (repeatable)")
-    ev.add_argument("--replan-period", type=float, default=0.1, help="seconds between plans (multiple of 0.1)")
+    ev.add_argument("--replan-period", type=cli_args.replan_period, default=0.1,
+                    help="seconds between plans (multiple of 0.1)")
     ev.add_argument("--steps", action="store_true", help="also store per-step records and plans (for render)")
     ev.set_defaults(func=_cmd_eval)
 
@@ -147,14 +163,16 @@ def register(sub) -> None:
 
     rep = sub.add_parser("report", help="HTML and Markdown report of DIR (tables, figures, snapshots)")
     rep.add_argument("dir", type=Path)
-    rep.add_argument("--out", type=Path, default=None, help="report directory (default DIR/report)")
-    rep.add_argument("--snapshots", type=int, default=None, help="episode pictures (default 4, 0: none)")
+    rep.add_argument("--out", type=cli_args.output_dir, default=None, help="report directory (default DIR/report)")
+    rep.add_argument("--snapshots", type=cli_args.at_least(0), default=None, help="episode pictures (default 4, 0: none)")
     rep.set_defaults(func=_cmd_report)
 
     ren = sub.add_parser("render", help="draw an episode as a GIF (or one frame as PNG)")
     ren.add_argument("--episode", required=True, help="DIR:KEY (KEY from the column 'key' of the results)")
-    ren.add_argument("--out", type=Path, required=True, help="FILE.gif, or FILE.png for one frame")
-    ren.add_argument("--every", type=int, default=None, help="draw every k-th step (default 2)")
-    ren.add_argument("--fps", type=float, default=None, help="frames per second of the GIF (default 10)")
-    ren.add_argument("--step", type=int, default=None, help="with a .png: the step to draw (default: a snapshot)")
+    ren.add_argument("--out", type=cli_args.output_file(".gif", ".png"), required=True,
+                     help="FILE.gif, or FILE.png for one frame")
+    ren.add_argument("--every", type=cli_args.at_least(1), default=None, help="draw every k-th step (default 2)")
+    ren.add_argument("--fps", type=cli_args.positive, default=None, help="frames per second of the GIF (default 10)")
+    ren.add_argument("--step", type=cli_args.at_least(0), default=None,
+                     help="with a .png: the step to draw (default: a snapshot)")
     ren.set_defaults(func=_cmd_render)

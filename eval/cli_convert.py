@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from eval import cli_args
+
 
 def _latlon(text: str) -> tuple[float, float]:
     try:
@@ -24,8 +26,13 @@ def _transform(text: str) -> tuple[float, float, float]:
 
 def _cmd_convert(args: argparse.Namespace) -> int:
     from sumo_scenarios.convert import highd, ind, ngsim, smarts
+    from sumo_scenarios.outdir import RECORDING_FILES, check_output_dir
 
-    common = {"split": args.split, "family": args.family} if args.family else {"split": args.split}
+    inputs = [getattr(args, name) for name in ("recording", "map", "csv", "net", "shf") if hasattr(args, name)]
+    check_output_dir(args.out, RECORDING_FILES, what="recording", inputs=inputs, force=args.force)
+    common = {"split": args.split, "force": args.force}
+    if args.family:
+        common["family"] = args.family
     if args.dataset == "ind":
         result = ind.convert_ind(args.recording, args.map, args.out, map_origin=args.map_origin, **common)
     elif args.dataset == "highd":
@@ -44,7 +51,9 @@ def register(sub) -> None:
     csub = convert.add_subparsers(dest="dataset", required=True)
 
     def common(p):
-        p.add_argument("--out", type=Path, required=True, help="the recording directory to write")
+        p.add_argument("--out", type=cli_args.output_dir, required=True, help="the recording directory to write")
+        p.add_argument("--force", action="store_true",
+                       help="replace a recording conplan wrote there (never other files)")
         p.add_argument("--split", choices=("train", "val", "test"), default=None,
                        help="default: a stable split from the recording id")
         p.add_argument("--family", default=None, help="family name stored in the recording")

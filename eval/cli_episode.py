@@ -6,20 +6,47 @@ import argparse
 import json
 from pathlib import Path
 
+from eval import cli_args
+
 DEMO_PLANNERS = ("expert", "constant-velocity", "idm", "pdm")
 DEMO_SELECTION = "ind:test:10,trafficjams:test:10"
 TRAFFIC_MODES = ("replay", "reactive", "hybrid")
 
 
+def _run_planner(args: argparse.Namespace):
+    """The PlannerSpec of ``--planner`` (as in eval; ``learned:VARIANT`` is a shipped checkpoint,
+    ``learned`` the one of ``--checkpoint``), checked before the episode starts."""
+    from eval.batch import check_planner, parse_planner
+    from sumo_scenarios.errors import DataError
+
+    text, checkpoints = args.planner, {}
+    if text.startswith("learned"):
+        from planner.checkpoint import shipped_checkpoints
+
+        checkpoints = {name: str(path) for name, path in shipped_checkpoints().items()}
+        if text == "learned" and args.checkpoint is None:
+            raise DataError("--checkpoint", None, "--checkpoint PATH with --planner learned, or --planner "
+                            f"learned:VARIANT for a shipped checkpoint ({', '.join(checkpoints) or 'none shipped'})")
+        if args.checkpoint is not None:
+            if text != "learned":
+                raise DataError("--checkpoint", None, "either --planner learned --checkpoint PATH or "
+                                "--planner learned:VARIANT (a shipped checkpoint)", f"both, {text!r}")
+            text, checkpoints = "learned:checkpoint", {"checkpoint": str(args.checkpoint)}
+    elif args.checkpoint is not None:
+        raise DataError("--checkpoint", None, "--planner learned with it", f"--planner {text!r}")
+    spec = parse_planner(text, checkpoints)
+    check_planner(spec)
+    return spec
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from bridge.episode import EpisodeConfig, run_episode
     from eval.table import format_episode
-    from planner.registry import make_planner
     from sumo_scenarios.catalog import resolve_scenario
 
+    spec = _run_planner(args)
     recording, scenario = resolve_scenario(args.scenario, cache=args.cache)
-    options = {"checkpoint": args.checkpoint} if args.checkpoint else {}
-    planner = make_planner(args.planner, **options)
+    planner = spec.make()
     config = EpisodeConfig(traffic=args.traffic, seed=args.seed, fcd_file=args.fcd,
                            replan_period_s=args.replan_period)
     result = run_episode(recording, scenario, planner, config)
@@ -53,19 +80,23 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def register(sub) -> None:
     run = sub.add_parser("run", help="run one closed-loop episode and print its metrics")
     run.add_argument("--scenario", required=True, help="scenario id (see `conplan scenarios list`) or recording path[#id]")
-    run.add_argument("--planner", default="pdm", help="expert, constant-velocity, idm, pdm or learned")
-    run.add_argument("--checkpoint", default=None, help="checkpoint of the learned planner")
+    run.add_argument("--planner", default="pdm", help="expert, constant-velocity, idm, pdm, learned (with "
+                     "--checkpoint) or learned:VARIANT (a shipped checkpoint); options as in eval, pdm(horizon_s=4)")
+    run.add_argument("--checkpoint", type=cli_args.existing_file, default=None, help="checkpoint of the learned planner")
     run.add_argument("--traffic", choices=TRAFFIC_MODES, default="replay")
-    run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--replan-period", type=float, default=0.1, help="seconds between plans (multiple of 0.1)")
-    run.add_argument("--fcd", type=Path, default=None, help="write SUMO's FCD output (replays in sumo-gui)")
-    run.add_argument("--json", type=Path, default=None, help="also write the metrics as JSON")
+    run.add_argument("--seed", type=cli_args.seed, default=0)
+    run.add_argument("--replan-period", type=cli_args.replan_period, default=0.1,
+                     help="seconds between plans (multiple of 0.1)")
+    run.add_argument("--fcd", type=cli_args.output_file(".xml"), default=None,
+                     help="write SUMO's FCD output, FILE.xml (replays in sumo-gui)")
+    run.add_argument("--json", type=cli_args.output_file(".json"), default=None,
+                     help="also write the metrics as JSON, FILE.json")
     run.set_defaults(func=_cmd_run)
 
     demo = sub.add_parser("demo", help="build the bundled scenarios, evaluate the planners on them, print the table, write the report")
     demo.add_argument("--scenarios", default=DEMO_SELECTION, help=f"selection (default {DEMO_SELECTION})")
-    demo.add_argument("--out", type=Path, default=Path("runs/demo"), help="results and report directory")
-    demo.add_argument("--workers", type=int, default=2)
+    demo.add_argument("--out", type=cli_args.output_dir, default=Path("runs/demo"), help="results and report directory")
+    demo.add_argument("--workers", type=cli_args.at_least(1), default=2)
     demo.add_argument("--learned", nargs="*", default=[], help="names of learned planners given by --checkpoint")
     demo.add_argument("--checkpoint", action="append", default=[], help="NAME=PATH of a learned planner")
     demo.add_argument("--no-shipped", action="store_true",

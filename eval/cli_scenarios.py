@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from eval import cli_args
+
 
 def _cmd_scenarios_list(args: argparse.Namespace) -> int:
     from eval.table import format_rows
@@ -27,12 +29,9 @@ def _cmd_scenarios_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios_build(args: argparse.Namespace) -> int:
-    from sumo_scenarios.families import FAMILIES, build_families
+    from sumo_scenarios.families import build_families
 
     names = args.families.split(",") if args.families else None
-    for name in names or []:
-        if name not in FAMILIES:
-            raise SystemExit(f"unknown family {name!r}; known: {', '.join(FAMILIES)}")
     recordings = build_families(names, cache=args.cache, force=args.force)
     print(f"{len(recordings)} recordings, {sum(len(r.scenarios) for r in recordings)} scenarios")
     return 0
@@ -50,7 +49,7 @@ def _cmd_scenarios_author(args: argparse.Namespace) -> int:
     from sumo_scenarios.author import author_recording
 
     result = author_recording(args.net, args.out, duration_s=args.duration, route_files=args.routes or (),
-                              random_demand=args.random_trips, seed=args.seed, split=args.split)
+                              random_demand=args.random_trips, seed=args.seed, split=args.split, force=args.force)
     print(result.report.format())
     print(f"written to {result.recording.root}; run one with: conplan run --scenario {result.recording.root}")
     return 0
@@ -73,8 +72,10 @@ def register(sub) -> None:
     demand = author.add_mutually_exclusive_group(required=True)
     demand.add_argument("--routes", type=Path, nargs="+", help="SUMO route files")
     demand.add_argument("--random-trips", action="store_true", help="random trips (SUMO's randomTrips.py)")
-    author.add_argument("--duration", type=float, required=True, help="seconds to simulate")
-    author.add_argument("--seed", type=int, default=0)
+    author.add_argument("--duration", type=cli_args.positive, required=True, help="seconds to simulate")
+    author.add_argument("--seed", type=cli_args.seed, default=0)
     author.add_argument("--split", choices=("train", "val", "test"), default=None)
-    author.add_argument("--out", type=Path, required=True, help="the recording directory to write")
+    author.add_argument("--out", type=cli_args.output_dir, required=True, help="the recording directory to write")
+    author.add_argument("--force", action="store_true",
+                        help="replace a recording conplan wrote there (never other files)")
     author.set_defaults(func=_cmd_scenarios_author)

@@ -27,8 +27,11 @@ from eval.aggregate import (
 from eval.compare import compare, comparison_cells
 from eval.figures import metric_bars, png_bytes, traffic_scatter
 from eval.store import ResultsStore, atomic_write_bytes
+from sumo_scenarios.outdir import check_output_dir
 
 REPORT_DIR = "report"
+REPORT_FILES = ("report.html", "report.md", "figures", ".*.tmp")
+"""What a report directory holds; `report` refuses one that holds anything else."""
 DEFAULT_SNAPSHOTS = 4
 ERROR_TEXT_CHARS = 300
 """Error messages are cut to this length in the report (the full text is in the results)."""
@@ -189,6 +192,7 @@ def write_report(results_dir: str | Path, out_dir: str | Path | None = None,
     """DIR/report/report.html (self-contained) and DIR/report/report.md (+ figures/); returns both paths."""
     results_dir = Path(results_dir)
     out = Path(out_dir) if out_dir is not None else results_dir / REPORT_DIR
+    check_output_dir(out, REPORT_FILES, what="report", replaces=False)
     blocks = report_blocks(results_dir, snapshots)
     title = blocks[0].text
     html_path = atomic_write_bytes(out / "report.html", to_html(blocks, title).encode())

@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from sumo_scenarios.errors import DataError
+from sumo_scenarios.outdir import check_output_dir
 
 CONFIG_FILE = "config.json"
 EPISODES_DIR = "episodes"
@@ -33,6 +34,22 @@ RESULTS_FILE = "episodes.parquet"
 STEPS_DIR = "steps"
 KEY_COLUMNS = ("scenario_id", "planner", "traffic", "seed")
 """The columns that identify an episode; rows are sorted by them."""
+RESULTS_ENTRIES = (CONFIG_FILE, EPISODES_DIR, RESULTS_FILE, STEPS_DIR, "table.md", "table.csv", "compare-*",
+                   "report", ".*.tmp")
+"""What conplan writes into a results directory (glob patterns); `eval` refuses a directory holding
+anything else, so that it never mixes its files with a user's."""
+ROW_KINDS: dict[str, tuple[type, ...]] = {
+    **dict.fromkeys(("key", "scenario_id", "recording_id", "family", "split", "planner", "planner_name",
+                     "traffic", "status", "error_type", "error", "checkpoint_sha256"), (str,)),
+    "seed": (int,),
+    **dict.fromkeys(("collision", "at_fault_collision", "offroad", "stuck", "success"), (bool,)),
+    **dict.fromkeys(("progress", "distance_m", "risk_factor", "collisions", "at_fault_collisions", "steps",
+                     "planner_time_p50_ms", "planner_time_p95_ms"), (int, float)),
+}
+"""The type of each column that tables and resume read (None is a gap, as in error rows); any other
+column holds a plain JSON value (text, number, true/false or null)."""
+REQUIRED_COLUMNS = ("key", "status", *KEY_COLUMNS)
+STATUSES = ("ok", "error")
 ATTENTION_TOP_K = 2
 """How many attended agents are kept per plan (render circles the two most attended)."""
 
@@ -56,6 +73,8 @@ def _plain(value):
     """A JSON-ready value: numpy scalars as Python ones, NaN as None."""
     if isinstance(value, np.generic):
         value = value.item()
+    if value is pd.NA:
+        return None
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
@@ -69,6 +88,26 @@ def _arrow_ready(df: pd.DataFrame) -> pd.DataFrame:
         if out[col].dtype == object and len(values) and values.map(lambda v: isinstance(v, bool)).all():
             out[col] = out[col].astype("boolean")
     return out
+
+
+def check_row(row, path: Path) -> dict:
+    """``row`` (read from ``path``) if it is an episode row: a JSON object with the identifiers, a known
+    status and values of the right types (ROW_KINDS); else a DataError naming the file and the field."""
+    if not isinstance(row, dict):
+        raise DataError(path, None, "an episode row (a JSON object)", f"a JSON {type(row).__name__}")
+    for col in REQUIRED_COLUMNS:
+        if row.get(col) is None:
+            raise DataError(path, col, f"an episode row with {', '.join(REQUIRED_COLUMNS)}", "missing")
+    if row["status"] not in STATUSES:
+        raise DataError(path, "status", " or ".join(STATUSES), repr(row["status"]))
+    for col, value in row.items():
+        kinds = ROW_KINDS.get(col, (str, int, float, bool))
+        if value is None or (isinstance(value, kinds) and (bool in kinds or not isinstance(value, bool))):
+            continue
+        expected = {(str,): "text", (int,): "an integer", (bool,): "true or false", (int, float): "a number"}
+        raise DataError(path, col, expected.get(kinds, "a plain value (text, number, true/false or null)"),
+                        json.dumps(value)[:80])
+    return row
 
 
 def sort_rows(df: pd.DataFrame) -> pd.DataFrame:
@@ -200,15 +239,25 @@ class ResultsStore:
         data = json.dumps({k: _plain(v) for k, v in row.items()}, default=_plain).encode()
         return atomic_write_bytes(self.episodes_dir / f"{row['key']}.json", data)
 
+    def episode_files(self) -> list[Path]:
+        """The finished episodes' files (temporary files of unfinished writes are not among them)."""
+        return sorted(self.episodes_dir.glob("*.json"))
+
     def episode_rows(self) -> list[dict]:
-        """The rows of every finished episode (temporary files of unfinished writes are skipped)."""
-        rows = []
-        for path in sorted(self.episodes_dir.glob("*.json")):
+        """The rows of every finished episode, one per key: a file copied under another name is the same
+        row; two files of one key with different rows, or a file that is not an episode row, are a
+        DataError naming the file(s)."""
+        rows: dict[str, tuple[Path, dict]] = {}
+        for path in self.episode_files():
             try:
-                rows.append(json.loads(path.read_text()))
-            except json.JSONDecodeError as exc:
+                row = check_row(json.loads(path.read_text()), path)
+            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
                 raise DataError(path, None, "an episode row as JSON", str(exc)) from exc
-        return rows
+            first = rows.setdefault(row["key"], (path, row))
+            if first[1] != row:
+                raise DataError(path, "key", "one row per episode key (remove one of the two files)",
+                                f"key {row['key']!r} also in {first[0].name}, with other values")
+        return [row for _, row in rows.values()]
 
     def finished(self) -> dict[str, str]:
         """Key -> status ("ok" or "error") of every finished episode."""
@@ -223,13 +272,48 @@ class ResultsStore:
         return df
 
     def load(self) -> pd.DataFrame:
-        """All rows: from the episode files when there are any (consolidating them), else the Parquet."""
-        if any(self.episodes_dir.glob("*.json")):
+        """All rows: from the episode files when there are any (consolidating them), else the Parquet
+        index alone (results copied without their episode files)."""
+        if self.episode_files():
             return self.consolidate()
         if self.results_path.is_file():
-            return sort_rows(pd.read_parquet(self.results_path))
+            return self.read_index()
         raise DataError(self.root, None, f"a results directory ({EPISODES_DIR}/ or {RESULTS_FILE}) written by "
                                          "`conplan eval`", "no results")
+
+    def read_index(self) -> pd.DataFrame:
+        """The rows of DIR/episodes.parquet, checked: readable, with the identifiers, one row per key."""
+        import pyarrow
+
+        try:
+            df = pd.read_parquet(self.results_path)
+        except (OSError, ValueError, pyarrow.ArrowException) as exc:
+            raise DataError(self.results_path, None, "a Parquet file of episode rows written by `conplan eval`",
+                            f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from exc
+        missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
+        if missing:
+            raise DataError(self.results_path, missing[0], f"columns {', '.join(REQUIRED_COLUMNS)}", "missing")
+        dup = df.drop_duplicates().duplicated("key")
+        if dup.any():
+            raise DataError(self.results_path, "key", "one row per episode key",
+                            f"key {df.drop_duplicates()['key'][dup].iloc[0]!r} twice, with other values")
+        return sort_rows(df.drop_duplicates().reset_index(drop=True))
+
+    def prepare_run(self, resume: bool) -> None:
+        """Check that a batch may write here, before it runs: a new or empty directory, or with ``resume``
+        one of conplan's results; never a file or a folder holding other files. A results directory
+        with only the Parquet index gets its episode files back from it first, so that resuming keeps
+        every row it does not run again."""
+        check_output_dir(self.root, RESULTS_ENTRIES, what="results", replaces=False)
+        has_index = self.results_path.is_file()
+        files = self.episode_files()
+        if not resume and (files or has_index):
+            found = f"{len(files)} finished episodes" if files else f"{RESULTS_FILE} without episode files"
+            raise DataError(self.root, None, "an empty results directory, or --resume to continue this one", found)
+        if resume and has_index and not files:
+            for row in self.read_index().to_dict("records"):  # gaps are the columns a row did not have
+                plain = {k: _plain(v) for k, v in row.items()}
+                self.write_episode(check_row({k: v for k, v in plain.items() if v is not None}, self.results_path))
 
     def write_steps(self, key: str, steps: EpisodeSteps) -> None:
         """DIR/steps/<key>.parquet (per-step table) and DIR/steps/<key>.npz (agents and plans)."""

@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sumo_scenarios.convert.levelx import kinds_of, read_levelx
+from sumo_scenarios.convert.csvread import MAX_ACCEL_MPS2, MAX_POSITION_M, MAX_SIZE_M, Range
+from sumo_scenarios.convert.levelx import check_levelx_ranges, kinds_of, read_levelx
 from sumo_scenarios.convert.output import ConversionResult, resolve_split, write_converted
 from sumo_scenarios.convert.samples import samples_to_log
 from sumo_scenarios.errors import DataError
@@ -33,6 +34,11 @@ TRACKS_META = {"id": "int", "width": "float", "height": "float", "initialFrame":
 TRACKS = {"frame": "int", "id": "int", "x": "float", "y": "float", "width": "float", "height": "float",
           "xVelocity": "float", "yVelocity": "float", "xAcceleration": "float", "yAcceleration": "float"}
 """The columns read (others in the files are ignored)."""
+SIZE = Range(0.0, MAX_SIZE_M, "m", lo_open=True)
+TRACK_RANGES = {"x": Range(-MAX_POSITION_M, MAX_POSITION_M, "m"), "y": Range(-MAX_POSITION_M, MAX_POSITION_M, "m"),
+                "width": SIZE, "height": SIZE,
+                **dict.fromkeys(("xAcceleration", "yAcceleration"), Range(-MAX_ACCEL_MPS2, MAX_ACCEL_MPS2, "m/s^2"))}
+"""What the tracks file's columns may physically hold (speeds and frames: levelx.check_levelx_ranges)."""
 
 HEADING_MIN_SPEED_MPS = 0.5
 """Below this the velocity's direction is noise; the driving direction gives the heading."""
@@ -95,6 +101,7 @@ def convert_highd(
     source: str | None = None,
     licence: str = LICENCE,
     extract_config: ExtractConfig | None = None,
+    force: bool = False,
 ) -> ConversionResult:
     """Convert highD recording ``recording`` (the file prefix, e.g. ``data/01``) into the recording
     directory ``out_dir`` (its name is the recording id), with a net built from its lane markings.
@@ -105,9 +112,8 @@ def convert_highd(
     out_dir = Path(out_dir)
     rec = read_levelx(recording, RECORDING_META, TRACKS_META, TRACKS, "id")
     meta_path = rec.files.recording_meta
+    check_levelx_ranges(rec, TRACK_RANGES, {"width": SIZE, "height": SIZE}, ("xVelocity", "yVelocity"))
     rate_hz = float(rec.meta["frameRate"])
-    if not rate_hz > 0:
-        raise DataError(meta_path, "frameRate", "a positive frame rate (Hz)", repr(rate_hz))
     upper = parse_markings(rec.meta["upperLaneMarkings"], meta_path, "upperLaneMarkings")
     lower = parse_markings(rec.meta["lowerLaneMarkings"], meta_path, "lowerLaneMarkings")
     tm = rec.tracks_meta.reset_index(drop=True)
@@ -116,11 +122,6 @@ def convert_highd(
         i = int(np.flatnonzero(bad_dir)[0])
         raise DataError(rec.files.tracks_meta, "drivingDirection", "1 (upper lanes) or 2 (lower lanes)",
                         f"{tm['drivingDirection'].iloc[i]} on line {i + 2}")
-    for col in ("width", "height"):
-        nonpos = (tm[col] <= 0).to_numpy()
-        if nonpos.any():
-            i = int(np.flatnonzero(nonpos)[0])
-            raise DataError(rec.files.tracks_meta, col, "a positive vehicle size (m)", f"{tm[col].iloc[i]} on line {i + 2}")
     per_track = pd.DataFrame({
         "kind": kinds_of(tm["class"], rec.files.tracks_meta),
         "length": tm["width"].to_numpy(),
@@ -147,7 +148,7 @@ def convert_highd(
         "ax": tr["xAcceleration"].to_numpy(),
         "ay": -tr["yAcceleration"].to_numpy(),
     })
-    log = samples_to_log(samples, 1.0 / rate_hz, step_s)
+    log = samples_to_log(samples, 1.0 / rate_hz, step_s, source=rec.files.tracks)
     x_range = (float(tr["x"].min()) - ROAD_MARGIN_M, float((tr["x"] + tr["width"]).max()) + ROAD_MARGIN_M)
     limit = float(rec.meta["speedLimit"])
     recording_id = out_dir.name
@@ -161,4 +162,4 @@ def convert_highd(
     with tempfile.TemporaryDirectory(prefix="conplan-highd-map-") as tmp:
         net = highway_net(upper, lower, x_range, limit if limit > 0 else DEFAULT_SPEED_MPS, Path(tmp) / "map.net.xml")
         return write_converted(out_dir, meta, log, net, source_file=rec.files.tracks, notes=report_notes,
-                               extract_config=extract_config)
+                               extract_config=extract_config, force=force)

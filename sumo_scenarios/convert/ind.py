@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sumo_scenarios.convert.levelx import kinds_of, read_levelx
+from sumo_scenarios.convert.csvread import MAX_ACCEL_MPS2, MAX_POSITION_M, MAX_SIZE_M, Range
+from sumo_scenarios.convert.levelx import check_levelx_ranges, kinds_of, read_levelx
 from sumo_scenarios.convert.output import ConversionResult, resolve_split, write_converted
 from sumo_scenarios.convert.quality import centreline_agreement
 from sumo_scenarios.convert.samples import fill_sizes, samples_to_log
@@ -40,6 +41,10 @@ TRACKS = {"recordingId": "int", "trackId": "int", "frame": "int", "xCenter": "fl
           "heading": "float", "xVelocity": "float", "yVelocity": "float", "xAcceleration": "float",
           "yAcceleration": "float"}
 """The columns read (others in the files are ignored); ``startTime`` may be empty."""
+SIZE = Range(0.0, MAX_SIZE_M, "m")
+"""inD gives pedestrians and bicycles a size of 0 (samples.fill_sizes)."""
+TRACK_RANGES = {**dict.fromkeys(("xCenter", "yCenter"), Range(-MAX_POSITION_M, MAX_POSITION_M, "m")),
+                **dict.fromkeys(("xAcceleration", "yAcceleration"), Range(-MAX_ACCEL_MPS2, MAX_ACCEL_MPS2, "m/s^2"))}
 
 ROUND_ONLY_CLASSES = frozenset({"van", "truck", "trailer", "bus", "motorcycle"})
 ROUND_ONLY_LOCATIONS = frozenset({0})
@@ -70,6 +75,7 @@ def convert_ind(
     notes: str = "",
     source: str | None = None,
     licence: str | None = None,
+    force: bool = False,
 ) -> ConversionResult:
     """Convert inD/rounD recording ``recording`` (the file prefix, e.g. ``data/07``) and its map into
     the recording directory ``out_dir``, whose name is the recording id.
@@ -81,9 +87,8 @@ def convert_ind(
     out_dir = Path(out_dir)
     rec = read_levelx(recording, RECORDING_META, TRACKS_META, TRACKS, "trackId")
     meta_row = rec.meta
+    check_levelx_ranges(rec, TRACK_RANGES, {"width": SIZE, "length": SIZE}, ("xVelocity", "yVelocity"))
     rate_hz = float(meta_row["frameRate"])
-    if not rate_hz > 0:
-        raise DataError(rec.files.recording_meta, "frameRate", "a positive frame rate (Hz)", repr(rate_hz))
     for path, table in ((rec.files.tracks_meta, rec.tracks_meta), (rec.files.tracks, rec.tracks)):
         other = table["recordingId"].to_numpy() != int(meta_row["recordingId"])
         if other.any():
@@ -112,7 +117,7 @@ def convert_ind(
         "ax": tr["xAcceleration"].to_numpy(),
         "ay": tr["yAcceleration"].to_numpy(),
     })
-    log = samples_to_log(samples, 1.0 / rate_hz, step_s)
+    log = samples_to_log(samples, 1.0 / rate_hz, step_s, source=rec.files.tracks)
 
     source = source or detect_source(tm["class"], int(meta_row["locationId"]))
     lat_lon = (float(meta_row["latLocation"]), float(meta_row["lonLocation"]))
@@ -140,7 +145,8 @@ def convert_ind(
                                                 origin_latlon=map_origin or lat_lon,
                                                 utm_offset_xy=None if map_origin else utm_offset)
         return write_converted(out_dir, meta, log, net, source_file=rec.files.tracks,
-                               notes=report_notes + map_notes, lanelet_agreement=agreement)
+                               notes=report_notes + map_notes, lanelet_agreement=agreement,
+                               inputs=(map_path,), force=force)
 
 
 def prepare_map(map_path: str | Path, out_net: Path, *, origin_latlon: tuple[float, float],

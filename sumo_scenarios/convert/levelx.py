@@ -12,7 +12,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sumo_scenarios.convert.csvread import first_duplicate, read_csv
+from sumo_scenarios.convert.csvread import (
+    FRAME_RATE_HZ,
+    MAX_SPEED_MPS,
+    Range,
+    check_ranges,
+    check_span,
+    first_duplicate,
+    line_of,
+    read_csv,
+)
 from sumo_scenarios.errors import DataError
 
 FILE_SUFFIXES = ("_recordingMeta.csv", "_tracksMeta.csv", "_tracks.csv")
@@ -90,6 +99,18 @@ def read_levelx(prefix: str | Path, recording_meta: Mapping[str, str], tracks_me
         raise DataError(files.tracks, "frame", "one row per track and frame",
                         f"track {tr[track_id].iloc[dup]} frame {tr['frame'].iloc[dup]} again on line {dup + 2}")
     return LevelXRecording(files, rec.iloc[0].to_dict(), tm, tr)
+
+
+def check_levelx_ranges(rec: LevelXRecording, track_ranges: Mapping[str, Range], meta_ranges: Mapping[str, Range],
+                        velocities: tuple[str, ...]) -> None:
+    """The physical checks of a levelX recording: the frame rate (FRAME_RATE_HZ), the tracksMeta
+    columns of ``meta_ranges``, the tracks columns of ``track_ranges``, speeds of the ``velocities``
+    columns up to MAX_SPEED_MPS, and frames from 0 spanning at most MAX_RECORDING_S."""
+    check_ranges(pd.DataFrame([rec.meta]), {"frameRate": FRAME_RATE_HZ}, rec.files.recording_meta, line_of)
+    check_ranges(rec.tracks_meta, meta_ranges, rec.files.tracks_meta, line_of)
+    speed = Range(-MAX_SPEED_MPS, MAX_SPEED_MPS, "m/s")
+    check_ranges(rec.tracks, {**track_ranges, **dict.fromkeys(velocities, speed)}, rec.files.tracks, line_of)
+    check_span(rec.tracks["frame"].to_numpy() / float(rec.meta["frameRate"]), rec.files.tracks, "frame", line_of)
 
 
 def kinds_of(classes: pd.Series, source: Path) -> np.ndarray:

@@ -21,7 +21,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sumo_scenarios.convert.csvread import first_duplicate, read_csv
+from sumo_scenarios.convert.csvread import (
+    MAX_POSITION_M,
+    MAX_SIZE_M,
+    MAX_SPEED_MPS,
+    Range,
+    check_ranges,
+    check_span,
+    first_duplicate,
+    line_of,
+    read_csv,
+)
 from sumo_scenarios.convert.output import ConversionResult, resolve_split, write_converted
 from sumo_scenarios.convert.samples import heading_from_motion, samples_to_log
 from sumo_scenarios.convert.userxml import parse_user_xml
@@ -34,6 +44,11 @@ COLUMNS = {"Vehicle_ID": "int", "Frame_ID": "int", "Global_Time": "float", "Loca
 M_PER_FT = 0.3048
 PERIOD_S = 0.1
 """NGSIM frames are 0.1 s apart (Global_Time in milliseconds)."""
+FT_RANGE = MAX_POSITION_M / M_PER_FT
+RANGES = {"Local_X": Range(-FT_RANGE, FT_RANGE, "ft"), "Local_Y": Range(-FT_RANGE, FT_RANGE, "ft"),
+          **dict.fromkeys(("v_length", "v_Width"), Range(0.0, MAX_SIZE_M / M_PER_FT, "ft", lo_open=True)),
+          "v_Vel": Range(0.0, MAX_SPEED_MPS / M_PER_FT, "ft/s")}
+"""What the columns may physically hold (Global_Time: csvread.check_span, in milliseconds)."""
 V_CLASS_KIND = {1: "motorcycle", 2: "car", 3: "truck"}
 LICENCE = "NGSIM (US Department of Transportation, FHWA): public data"
 
@@ -76,6 +91,7 @@ def convert_ngsim(
     notes: str = "",
     step_s: float = PERIOD_S,
     licence: str = LICENCE,
+    force: bool = False,
 ) -> ConversionResult:
     """Convert an NGSIM trajectory CSV on the SUMO net ``net_path`` into the recording directory
     ``out_dir`` (its name is the recording id).
@@ -96,11 +112,11 @@ def convert_ngsim(
         i = int(np.flatnonzero(unknown)[0])
         raise DataError(csv_path, "v_Class", "1 (motorcycle), 2 (car) or 3 (truck)",
                         f"{table['v_Class'].iloc[i]} on line {table.index[i] + 2}")
-    for col in ("v_length", "v_Width"):
-        nonpos = (table[col] <= 0).to_numpy()
-        if nonpos.any():
-            i = int(np.flatnonzero(nonpos)[0])
-            raise DataError(csv_path, col, "a positive vehicle size (ft)", f"{table[col].iloc[i]} on line {table.index[i] + 2}")
+    def line(i: int) -> str:  # row i of those kept, on its line of the file
+        return line_of(int(table.index[i]))
+
+    check_ranges(table, RANGES, csv_path, line)
+    check_span(table["Global_Time"].to_numpy() / 1000.0, csv_path, "Global_Time", line)
     dup = first_duplicate(table, ["Vehicle_ID", "Global_Time"])
     if dup is not None:
         raise DataError(csv_path, "Global_Time", "one row per vehicle and time (filter by Location if the file "
@@ -109,7 +125,7 @@ def convert_ngsim(
         raise DataError(None, "transform", "three finite numbers dx_m, dy_m, rotation_rad", repr(transform))
     net_path = require_file(net_path, "SUMO net (.net.xml)")
     parse_user_xml(net_path, "SUMO net (.net.xml)", "net")
-    log = samples_to_log(ngsim_samples(table, tuple(float(v) for v in transform)), PERIOD_S, step_s)
+    log = samples_to_log(ngsim_samples(table, tuple(float(v) for v in transform)), PERIOD_S, step_s, source=csv_path)
     recording_id = out_dir.name
     meta = RecordingMeta(
         id=recording_id, family=family, source="NGSIM", traffic=traffic, frame_rate_hz=1.0 / step_s,
@@ -117,4 +133,5 @@ def convert_ngsim(
     )
     report_notes = (f"NGSIM {csv_path.name}" + (f" location {location}" if location else "")
                     + f": {table['Vehicle_ID'].nunique()} vehicles, transform {tuple(transform)}",)
-    return write_converted(out_dir, meta, log, net_path, source_file=csv_path, notes=report_notes)
+    return write_converted(out_dir, meta, log, net_path, source_file=csv_path, notes=report_notes,
+                           inputs=(net_path,), force=force)

@@ -5,7 +5,7 @@ recording directory with its ``quality.json`` atomically (all of it, or nothing)
 from __future__ import annotations
 
 import shutil
-import tempfile
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -14,6 +14,7 @@ import pandas as pd
 from sumo_scenarios.convert.quality import MapQuality, map_quality, write_quality
 from sumo_scenarios.extract import ExtractConfig, extract_scenarios, split_for_recording
 from sumo_scenarios.log import validate_log
+from sumo_scenarios.outdir import RECORDING_FILES, check_output_dir, replace_dir, staging_dir
 from sumo_scenarios.recording import Recording, RecordingMeta, load_recording, write_recording
 from sumo_scenarios.roadmap import load_roadmap
 
@@ -65,26 +66,30 @@ def write_converted(
     notes: tuple[str, ...] = (),
     lanelet_agreement: float | None = None,
     extract_config: ExtractConfig | None = None,
+    inputs: Iterable[str | Path] = (),
+    force: bool = False,
 ) -> ConversionResult:
     """Write the recording ``out_dir`` from a converted log and net, with its scenarios and quality.
 
-    Everything is written into a hidden staging directory beside ``out_dir`` and renamed into place
-    at the end, so that a failure leaves ``out_dir`` as it was (absent, for a new recording).
+    ``out_dir`` must be new, empty, or (with ``force``) a recording that conplan wrote, and must not
+    hold ``source_file`` or ``inputs`` (outdir.check_output_dir). Everything is written into a hidden
+    staging directory beside ``out_dir`` and renamed into place at the end, so that a failure leaves
+    ``out_dir`` as it was.
     """
     out_dir = Path(out_dir)
+    inputs = (source_file, *inputs)
+    check_output_dir(out_dir, RECORDING_FILES, what="recording", inputs=inputs, force=force)
     clean = validate_log(log, source_file)
     roadmap = load_roadmap(net_file)
     scenarios = extract_scenarios(clean, roadmap, meta.id, meta.split, extract_config or ExtractConfig())
     quality = map_quality(roadmap, clean, lanelet_agreement)
     meta = replace(meta, map_file=MAP_FILE)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".staging", dir=out_dir.parent))
+    staging = staging_dir(out_dir)
     try:
         staged = write_recording(staging / out_dir.name, meta, clean, net_file, scenarios)
         write_quality(quality, staged.root)
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        staged.root.replace(out_dir)
+        check_output_dir(out_dir, RECORDING_FILES, what="recording", inputs=inputs, force=force)  # still so
+        replace_dir(staged.root, out_dir)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     report = ConversionReport(

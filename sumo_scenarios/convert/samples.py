@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from sumo_scenarios.convert.csvread import MAX_LOG_ROWS
 from sumo_scenarios.errors import DataError
 from sumo_scenarios.geometry import wrap_angle
 
@@ -51,16 +53,23 @@ def fill_sizes(kind: pd.Series, length: pd.Series, width: pd.Series, source: str
     return lengths, widths, filled
 
 
-def samples_to_log(samples: pd.DataFrame, source_period_s: float, step_s: float) -> pd.DataFrame:
+def samples_to_log(samples: pd.DataFrame, source_period_s: float, step_s: float,
+                   source: str | Path | None = None) -> pd.DataFrame:
     """The log of ``samples`` (columns ``SAMPLE_COLUMNS`` + any of ``OPTIONAL_COLUMNS``) at ``step_s``.
 
     ``t`` of the samples is in seconds; the log's frame 0 (t = 0) is the earliest sample. Each track
     is cut at its gaps and each piece gives the steps that fall within it; a step that coincides with
     a sample takes that sample's values exactly. ``kind``, ``length`` and ``width`` are per agent
-    (the first sample's).
+    (the first sample's). The log may have at most ``MAX_LOG_ROWS`` rows, checked before they are
+    made (a DataError naming ``source``, the file the samples come from).
     """
     if not source_period_s > 0 or not step_s > 0:
         raise DataError(None, "step_s", "positive source and simulation periods", f"{source_period_s}, {step_s}")
+    spans = samples.groupby("agent_id")["t"].agg(["min", "max"])
+    rows = float(((spans["max"] - spans["min"]) / step_s + 1).sum())
+    if rows > MAX_LOG_ROWS:
+        raise DataError(source, "t", f"tracks that make at most {MAX_LOG_ROWS:,} log rows at {step_s:g} s",
+                        f"about {rows:,.0f} rows ({len(spans)} tracks)")
     optional = [c for c in OPTIONAL_COLUMNS if c in samples.columns]
     linear = ["x", "y", "speed", *optional]
     ordered = samples.sort_values(["agent_id", "t"], kind="stable")

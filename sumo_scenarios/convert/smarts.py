@@ -13,14 +13,23 @@ only some are).
 from __future__ import annotations
 
 import sqlite3
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from sumo_scenarios.convert.csvread import first_duplicate, parse_columns
+from sumo_scenarios.convert.csvread import (
+    MAX_POSITION_M,
+    MAX_SIZE_M,
+    MAX_SPEED_MPS,
+    Range,
+    check_ranges,
+    check_span,
+    first_duplicate,
+    parse_columns,
+)
 from sumo_scenarios.convert.output import ConversionResult, resolve_split, write_converted
 from sumo_scenarios.convert.samples import fill_sizes, samples_to_log
 from sumo_scenarios.convert.userxml import parse_user_xml
@@ -30,6 +39,10 @@ from sumo_scenarios.recording import RecordingMeta
 VEHICLE_COLUMNS = {"id": "int", "type": "int", "length": "float", "width": "float"}
 TRAJECTORY_COLUMNS = {"vehicle_id": "int", "sim_time": "float", "position_x": "float", "position_y": "float",
                       "heading_rad": "float", "speed": "float"}
+VEHICLE_RANGES = dict.fromkeys(("length", "width"), Range(0.0, MAX_SIZE_M, "m"))
+"""Pedestrians may have no size (0: samples.fill_sizes)."""
+TRAJECTORY_RANGES = {**dict.fromkeys(("position_x", "position_y"), Range(-MAX_POSITION_M, MAX_POSITION_M, "m")),
+                     "speed": Range(0.0, MAX_SPEED_MPS, "m/s")}
 TYPE_KIND = {1: "motorcycle", 2: "car", 3: "truck", 4: "pedestrian"}
 HEADING_OFFSET_RAD = np.pi / 2
 """SMARTS headings are measured from north (+y), conplan's from east (+x)."""
@@ -48,7 +61,12 @@ def _read_table(db: sqlite3.Connection, path: Path, table: str, columns: dict[st
     raw = pd.read_sql_query(f"SELECT {', '.join(columns)} FROM {table}", db)
     if raw.empty:
         raise DataError(path, table, f"at least one row in table {table}", "none")
-    return parse_columns(raw, columns, path, lambda i: f"row {i + 1} of table {table}")
+    return parse_columns(raw, columns, path, table_row(table))
+
+
+def table_row(table: str) -> Callable[[int], str]:
+    """Where row ``i`` of a table is, for messages ("row 5 of table Trajectory")."""
+    return lambda i: f"row {i + 1} of table {table}"
 
 
 def read_history(shf_path: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -103,6 +121,9 @@ def history_log(shf_path: str | Path, *, step_s: float = 0.1,
     if dup is not None:
         raise DataError(path, "Trajectory.sim_time", "one row per vehicle and time",
                         f"vehicle {traj['vehicle_id'].iloc[dup]} again in row {dup + 1}")
+    check_ranges(vehicles, VEHICLE_RANGES, path, table_row("Vehicle"))
+    check_ranges(traj, TRAJECTORY_RANGES, path, table_row("Trajectory"))
+    check_span(traj["sim_time"].to_numpy(), path, "Trajectory.sim_time", table_row("Trajectory"))
     history_vehicles = len(vehicles)
     if vehicle_ids is not None:
         wanted = sorted({int(v) for v in vehicle_ids})
@@ -114,7 +135,7 @@ def history_log(shf_path: str | Path, *, step_s: float = 0.1,
         traj = traj[traj["vehicle_id"].isin(wanted)].reset_index(drop=True)
     kinds = vehicles["type"].map(TYPE_KIND)
     lengths, widths, filled = fill_sizes(kinds, vehicles["length"], vehicles["width"], str(path),
-                                         lambda i: f"row {i + 1} of table Vehicle")
+                                         table_row("Vehicle"))
     per_vehicle = pd.DataFrame({"kind": kinds.to_numpy(), "length": lengths, "width": widths},
                                index=vehicles["id"].to_numpy())
     static = per_vehicle.loc[traj["vehicle_id"].to_numpy()]
@@ -129,7 +150,7 @@ def history_log(shf_path: str | Path, *, step_s: float = 0.1,
         "heading": traj["heading_rad"].to_numpy() + HEADING_OFFSET_RAD,
         "speed": traj["speed"].to_numpy(),
     })
-    log = samples_to_log(samples, source_period(samples), step_s)
+    log = samples_to_log(samples, source_period(samples), step_s, source=path)
     return HistoryLog(log, len(vehicles), history_vehicles, len(traj), filled)
 
 
@@ -145,6 +166,7 @@ def convert_smarts(
     step_s: float = 0.1,
     licence: str = LICENCE,
     vehicle_ids: Collection[int] | None = None,
+    force: bool = False,
 ) -> ConversionResult:
     """Convert a SMARTS traffic history on the SUMO net ``net_path`` (in the history's frame) into the
     recording directory ``out_dir`` (its name is the recording id); with ``vehicle_ids``, only those
@@ -164,7 +186,8 @@ def convert_smarts(
     report_notes = (f"SMARTS history {path.name}: {kept}, {history.samples} samples",)
     if history.filled_sizes:
         report_notes += (f"typical sizes given to {history.filled_sizes} pedestrians without a size",)
-    return write_converted(out_dir, meta, history.log, net_path, source_file=path, notes=report_notes)
+    return write_converted(out_dir, meta, history.log, net_path, source_file=path, notes=report_notes,
+                           inputs=(net_path,), force=force)
 
 
 def source_period(samples: pd.DataFrame) -> float:

@@ -68,3 +68,32 @@ def test_steps_round_trip_through_the_store(tmp_path):
     assert table["chosen"].tolist() == [-1, 1, -1, 2]
     assert table["planning_time_ms"].iloc[[1, 3]].tolist() == pytest.approx([2.0, 4.0])
     assert back.plan_index(0) is None and back.plan_index(2) == 0 and back.plan_index(3) == 1
+
+
+def test_a_copied_episode_file_is_one_row_and_the_table_counts_it_once(tmp_path):
+    from eval.aggregate import seed_metrics
+
+    store = ResultsStore(tmp_path)
+    rows = [row("A", "p", "replay", 0, success=True), row("B", "p", "replay", 0, success=False),
+            row("C", "p", "replay", 0, success=False)]
+    for r in rows:
+        store.write_episode(r)
+    key = rows[0]["key"]
+    (store.episodes_dir / "copy of A.json").write_bytes((store.episodes_dir / f"{key}.json").read_bytes())
+    df = store.load()
+    assert len(df) == 3 and df["key"].is_unique
+    assert seed_metrics(df)["success_pct"].iloc[0] == pytest.approx(100 / 3)
+
+
+def test_resume_over_a_parquet_alone_keeps_every_row(tmp_path):
+    store = ResultsStore(tmp_path)
+    for r in (row("A", "p", "replay", 0), error_row("B", "p", "replay", 0)):
+        store.write_episode(r)
+    before = store.consolidate()
+    for f in store.episode_files():
+        f.unlink()
+    with pytest.raises(DataError, match="without episode files"):
+        store.prepare_run(resume=False)
+    store.prepare_run(resume=True)
+    assert sorted(store.finished()) == sorted(before["key"])
+    pd.testing.assert_frame_equal(store.consolidate(), before, check_dtype=False)

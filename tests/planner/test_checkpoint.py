@@ -69,3 +69,10 @@ def test_a_released_checkpoint_drops_the_optimiser_state_and_keeps_the_rest(tmp_
     for name, value in model.state_dict().items():
         assert torch.equal(ck["model_state"][name], value), name
     assert released.stat().st_size < 0.5 * full.stat().st_size
+
+
+def test_a_checkpoint_without_fields_that_have_defaults_loads(tmp_path):
+    payload = planner_payload(ConstraintPlanner(ModelConfig(hidden=8)), "baseline", DataConfig())
+    del payload["model_config"]["smoothing_tau_s"], payload["data_config"]["vectorize"]["branch_length_m"]
+    ck = load_checkpoint(save_checkpoint(tmp_path / "old.pt", payload))
+    assert ModelConfig.from_dict(ck["model_config"]) == ModelConfig(hidden=8)
