@@ -6,7 +6,8 @@ traffic should add few collisions and keep the released vehicles near their logs
 and prints the collision rates and the hand-over figures of bridge/handover.py, among them the
 along-path drift of released vehicles 5 s after their release.
 
-    python bench/reactive_handover.py [--n 20] [--datasets ind,trafficjams,ngsim-i80] [--csv out.csv]
+    python bench/reactive_handover.py [--n 20] [--datasets ind,trafficjams,ngsim-i80] [--modes replay,reactive]
+        [--car-follow-model IDM] [--csv out.csv]
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import pandas as pd
 
 from bridge.episode import EpisodeConfig, run_episode
 from bridge.handover import HandoverTrace, handover_figures
+from bridge.session import CAR_FOLLOW_MODEL
 from planner.rules.expert import ExpertPlanner
 from sumo_scenarios.catalog import select_scenarios
 from sumo_scenarios.geometry import make_boxes
@@ -69,7 +71,8 @@ def figures(recording, scenario, result) -> dict:
     ego_boxes = make_boxes(*trace.ego_states[:, :3].T, *trace.ego_size)
     expert_boxes = make_boxes(*trace.expert_states[:, :3].T, *trace.ego_size)
     h = HandoverTrace(trace.dt_s, trace.agent_states, trace.agent_valid, tracks.states[rows], tracks.valid[rows],
-                      trace.agent_sizes, release, release >= 0, ego_boxes, expert_boxes)
+                      trace.agent_sizes, release, release >= 0, np.zeros(len(release), dtype=bool), ego_boxes,
+                      expert_boxes)
     return {**handover_figures(h), "handed_over": int((release >= 0).sum())}
 
 
@@ -78,6 +81,7 @@ def main() -> None:
     p.add_argument("--n", type=int, default=20)
     p.add_argument("--datasets", default=",".join(DATASETS))
     p.add_argument("--modes", default="replay,reactive")
+    p.add_argument("--car-follow-model", default=CAR_FOLLOW_MODEL, help="SUMO's model of the released drivers")
     p.add_argument("--csv", default=None)
     args = p.parse_args()
     rows = []
@@ -85,7 +89,8 @@ def main() -> None:
         for recording, scenario in scenarios_of(dataset, args.n):
             for mode in args.modes.split(","):
                 t = time.perf_counter()
-                result = run_episode(recording, scenario, ExpertPlanner(), EpisodeConfig(traffic=mode, keep_trace=True))
+                result = run_episode(recording, scenario, ExpertPlanner(), EpisodeConfig(traffic=mode, keep_trace=True,
+                                                                                car_follow_model=args.car_follow_model))
                 rows.append({"dataset": dataset, "scenario": scenario.id, "traffic": mode,
                              "collision": result.metrics["collision"], "success": result.metrics["success"],
                              **figures(recording, scenario, result), "wall_s": time.perf_counter() - t})
@@ -95,7 +100,7 @@ def main() -> None:
     summary = df.groupby(["dataset", "traffic"], sort=False).agg(
         episodes=("scenario", "size"), collision_pct=("collision", lambda c: 100 * c.mean()),
         success_pct=("success", lambda c: 100 * c.mean()), handed_over=("handed_over", "sum"),
-        kept_replayed=("kept_replayed", "sum"), vanished=("vanished", "sum"),
+        kept_replayed=("kept_replayed", "sum"), vanished=("vanished", "sum"), left_net=("left_net", "sum"),
         pose_err_max_m=("release_pose_error_max_m", "max"), overlaps=("release_overlaps", "sum"),
         emergency=("emergency_brakes", "sum"),
         drift_5s_m=("drift_5s_m", lambda d: np.nansum(d * df.loc[d.index, "drift_5s_n"])

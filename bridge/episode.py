@@ -308,7 +308,9 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
         planner_time_p95_ms=float(np.percentile(times_ms, 95)),
         wall_time_s=time.perf_counter() - wall0,
         sim_time_s=(last - history_steps) * dt,
-        handover=handover_figures(_handover_trace(trace, tracks, candidate[others] & valid[others, history_steps:].any(axis=1))),
+        handover=handover_figures(_handover_trace(
+            trace, tracks, candidate[others] & valid[others, history_steps:].any(axis=1),
+            np.array([a in routes and routes[a].ends_net for a in np.flatnonzero(others)], dtype=bool))),
         sumo_collision_steps=int(sumo_collision_steps),
         sumo_version=sumo_version,
         trace=trace if config.keep_trace else None,
@@ -327,7 +329,7 @@ def _release(api, actors: Actors, mode, tracks, k: int, ego: int, ego_state: np.
     boxes[ego] = ego_box
     for a in agents[_conflicts(mode, tracks, k, ego_box, agents)]:
         others = np.delete(boxes, a, axis=0)
-        if release_blocker(api, tracks.ids[a], tracks.states[a, k], sim_states[a], boxes[a], others, tracks.dt_s):
+        if release_blocker(api, roadmap, tracks.ids[a], tracks.states[a, k], sim_states[a], boxes[a], others, tracks.dt_s):
             continue
         limit = roadmap.lanes[api.vehicle.getLaneID(tracks.ids[a])].speed_limit_mps
         actors.release(tracks.ids[a], tracks.states[a, k, 3], desired[a], max(1.0, desired[a] / limit))
@@ -335,7 +337,7 @@ def _release(api, actors: Actors, mode, tracks, k: int, ego: int, ego_state: np.
         release_step[a] = k
 
 
-def _handover_trace(trace: EpisodeTrace, tracks, candidates: np.ndarray) -> HandoverTrace:
+def _handover_trace(trace: EpisodeTrace, tracks, candidates: np.ndarray, route_ends_net: np.ndarray) -> HandoverTrace:
     """The other agents of a trace beside their log, for the hand-over figures (from the take-over on)."""
     steps = trace.ego_states.shape[0]
     rows = [tracks.index(a) for a in trace.agent_ids]
@@ -348,6 +350,7 @@ def _handover_trace(trace: EpisodeTrace, tracks, candidates: np.ndarray) -> Hand
         sizes=trace.agent_sizes,
         release_step=trace.agent_release_step,
         candidates=candidates,
+        route_ends_net=route_ends_net,
         ego_boxes=make_boxes(*trace.ego_states[:, :3].T, *trace.ego_size),
         expert_boxes=make_boxes(*trace.expert_states[:, :3].T, *trace.ego_size),
     )

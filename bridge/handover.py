@@ -27,7 +27,8 @@ class HandoverTrace:
     ``sim_states``/``sim_valid`` what SUMO reported (the log for replayed agents), ``log_states``/
     ``log_valid`` the log, ``sizes`` (A, 2), ``release_step`` (A,) the step of each agent's release
     (-1: never released), ``candidates`` (A,) the agents SUMO's drivers were to take over (present
-    after the history), ``ego_boxes`` (S, 5) the ego as simulated and ``expert_boxes`` (S, 5) its log.
+    after the history), ``route_ends_net`` (A,) whether an agent's route ends where the net does,
+    ``ego_boxes`` (S, 5) the ego as simulated and ``expert_boxes`` (S, 5) its log.
     """
 
     dt_s: float
@@ -38,6 +39,7 @@ class HandoverTrace:
     sizes: np.ndarray = field(repr=False)
     release_step: np.ndarray = field(repr=False)
     candidates: np.ndarray = field(repr=False)
+    route_ends_net: np.ndarray = field(repr=False)
     ego_boxes: np.ndarray = field(repr=False)
     expert_boxes: np.ndarray = field(repr=False)
 
@@ -46,8 +48,9 @@ def _boxes(states: np.ndarray, sizes: np.ndarray) -> np.ndarray:
     return make_boxes(states[..., 0], states[..., 1], states[..., 2], sizes[..., 0], sizes[..., 1])
 
 
-def vanished(h: HandoverTrace) -> np.ndarray:
-    """Released agents that SUMO removed at a step where their log goes on, (A,) bool."""
+def removed_early(h: HandoverTrace) -> np.ndarray:
+    """Released agents that SUMO removed (at the end of their route) at a step where their log goes on,
+    (A,) bool."""
     steps = np.arange(h.sim_valid.shape[1])
     after = (h.release_step[:, None] >= 0) & (steps[None] > h.release_step[:, None])
     return (after & h.log_valid & ~h.sim_valid).any(axis=1)
@@ -119,11 +122,13 @@ def handover_figures(h: HandoverTrace) -> dict[str, float | int]:
     """The per-episode hand-over columns of the results (docs/metrics.md)."""
     released = h.release_step >= 0
     errors = release_pose_errors(h)
+    early = removed_early(h)
     drift = np.abs(along_path_drift(h))
     return {
         "handed_over": int(released.sum()),
         "kept_replayed": int((h.candidates & ~released).sum()),
-        "vanished": int(vanished(h).sum()),
+        "vanished": int((early & ~h.route_ends_net).sum()),
+        "left_net": int((early & h.route_ends_net).sum()),
         "release_pose_error_max_m": float(np.nanmax(errors)) if np.isfinite(errors).any() else 0.0,
         "release_overlaps": release_overlaps(h),
         "emergency_brakes": int(emergency_brakers(h).sum()),

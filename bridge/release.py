@@ -2,9 +2,10 @@
 
 A vehicle is released only where SUMO can hold it as it is: at its exact logged pose, on a normal
 lane of its route (never inside a junction, where netconvert's guessed priorities would replace what
-the humans did), with its box free of every other box (the ego's included), and with a gap to its
-leader that the car-following model accepts without braking harder than the vehicle's own
-deceleration. Otherwise it stays replayed and is tried again at the next step.
+the humans did), far enough before the next junction to stop for it at its own deceleration (so that
+SUMO's junction logic has room to act), with its box free of every other box (the ego's included),
+and with a gap to its leader that the car-following model accepts without braking harder than the
+vehicle's own deceleration. Otherwise it stays replayed and is tried again at the next step.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from types import ModuleType
 import numpy as np
 
 from sumo_scenarios.geometry import boxes_overlap
+from sumo_scenarios.roadmap import RoadMap
 
 RELEASE_POSE_TOLERANCE_M = 0.1
 """SUMO's copy of the ghost must be this close to its logged pose to be released."""
@@ -21,8 +23,8 @@ LEADER_LOOKAHEAD_M = 100.0
 """How far ahead the leader is looked for."""
 
 
-def release_blocker(api: ModuleType, agent_id: str, log_state: np.ndarray, sim_state: np.ndarray,
-                    box: np.ndarray, other_boxes: np.ndarray, dt_s: float) -> str | None:
+def release_blocker(api: ModuleType, roadmap: RoadMap, agent_id: str, log_state: np.ndarray,
+                    sim_state: np.ndarray, box: np.ndarray, other_boxes: np.ndarray, dt_s: float) -> str | None:
     """Why the ghost ``agent_id`` cannot be released now, or None when it can.
 
     ``log_state`` and ``sim_state`` are its logged and simulated ``[x, y, heading, speed]``, ``box`` its
@@ -31,8 +33,14 @@ def release_blocker(api: ModuleType, agent_id: str, log_state: np.ndarray, sim_s
     if np.hypot(*(sim_state[:2] - log_state[:2])) > RELEASE_POSE_TOLERANCE_M:
         return "pose"
     vehicle = api.vehicle
-    if vehicle.getLaneID(agent_id).startswith(":"):  # SUMO's junction lanes
+    lane = roadmap.lanes.get(vehicle.getLaneID(agent_id))
+    if lane is None or lane.internal:
         return "junction"
+    speed = float(log_state[3])
+    to_junction_m = lane.length_m - vehicle.getLanePosition(agent_id)
+    enters_junction = any(roadmap.lanes[s].internal for s in lane.successors if s in roadmap.lanes)
+    if enters_junction and to_junction_m < speed**2 / (2.0 * vehicle.getDecel(agent_id)):
+        return "junction ahead"
     if boxes_overlap(box[None], other_boxes).any():
         return "occupied"
     leader = vehicle.getLeader(agent_id, LEADER_LOOKAHEAD_M)
@@ -40,7 +48,6 @@ def release_blocker(api: ModuleType, agent_id: str, log_state: np.ndarray, sim_s
         leader_id, gap_m = leader
         if gap_m < 0.0:  # closer than the model's minimum gap
             return "gap"
-        speed = float(log_state[3])
         follow = vehicle.getFollowSpeed(agent_id, speed, gap_m, vehicle.getSpeed(leader_id),
                                         vehicle.getDecel(leader_id), leader_id)
         if follow < speed - vehicle.getDecel(agent_id) * dt_s - 1e-6:

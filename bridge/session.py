@@ -15,7 +15,10 @@ from sumo_scenarios.netbuild import sumo_binary
 
 STEP_S = 0.1
 CAR_FOLLOW_MODEL = "IDM"
-"""Car-following model of the SUMO-driven (reactive) vehicles."""
+"""Car-following model of the released (SUMO-driven) vehicles, with SUMO's default parameters of a
+passenger car (accel 2.6, decel 4.5 m/s², tau 1 s, minGap 2.5 m), as nuPlan's IDM agents."""
+CAR_FOLLOW_MODELS = ("IDM", "EIDM", "Krauss", "ACC", "CACC", "W99")
+"""The models one may choose instead (SUMO's --carfollow.model)."""
 
 
 @dataclass(frozen=True)

@@ -67,11 +67,13 @@ def traffic_mode(name: str) -> TrafficMode:
 @dataclass(frozen=True)
 class Route:
     """A SUMO route (normal edges) and the lanes that lie on it: every lane of its edges (``edge_lanes``)
-    and the junction lanes that connect one of its edges to the next (``junction_lanes``)."""
+    and the junction lanes that connect one of its edges to the next (``junction_lanes``);
+    ``ends_net`` when it ends where the net does (no road goes on from its last edge)."""
 
     edges: tuple[str, ...]
     edge_lanes: frozenset[str]
     junction_lanes: frozenset[str]
+    ends_net: bool = False
 
 
 @functools.lru_cache(maxsize=16)
@@ -131,11 +133,12 @@ def route_from_lanes(roadmap: RoadMap, lanes: tuple[str, ...]) -> Route:
     edges = [roadmap.lanes[lane].edge_id for lane in lanes if not roadmap.lanes[lane].internal]
     if roadmap.lanes[lanes[0]].internal and lanes[0] in ends:
         edges.insert(0, ends[lanes[0]][0])
-    lane_id, ahead = lanes[-1], 0.0
+    lane_id, ahead, ends_net = lanes[-1], 0.0, False
     seen = set(edges)
     while ahead < ROUTE_EXTENSION_M:
         lane_id = _straightest(roadmap, lane_id)
         if lane_id is None:
+            ends_net = True
             break
         lane = roadmap.lanes[lane_id]
         ahead += lane.length_m
@@ -149,7 +152,7 @@ def route_from_lanes(roadmap: RoadMap, lanes: tuple[str, ...]) -> Route:
     edge_set = set(edges)
     edge_lanes = frozenset(lane.id for lane in roadmap.lanes.values() if not lane.internal and lane.edge_id in edge_set)
     junction_lanes = frozenset(lane for lane, pair in ends.items() if pair in pairs)
-    return Route(tuple(edges), edge_lanes, junction_lanes)
+    return Route(tuple(edges), edge_lanes, junction_lanes, ends_net)
 
 
 _ROUTES: dict[tuple[str, int, str, float], Route] = {}

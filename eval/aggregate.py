@@ -13,6 +13,11 @@ Per seed, over the episodes of that seed that ran (status "ok"):
 Across seeds: the mean and the sample standard deviation (ddof 1; none with a single seed). A mean
 MDBC is a lower bound when any seed's is. Errors count the episodes with status "error" (all seeds);
 latency p50/p95 (ms) are the medians over episodes of each episode's planning-time p50/p95.
+
+The hand-over table (reactive and hybrid traffic) sums the episodes' hand-over figures over the
+group (bridge/handover.py): vehicles released, kept replayed, vanished, left the net, overlaps at
+release and emergency braking; the release pose error is the group's maximum and the drift at 5 s
+the mean over the vehicles it was measured on.
 """
 
 from __future__ import annotations
@@ -100,8 +105,32 @@ def summary_table(rows: pd.DataFrame) -> pd.DataFrame:
         row["mdbc_lower_bound"] = bool(s["mdbc_lower_bound"].any()) if len(s) else False
         row["latency_p50_ms"] = float(ok["planner_time_p50_ms"].median()) if len(ok) else np.nan
         row["latency_p95_ms"] = float(ok["planner_time_p95_ms"].median()) if len(ok) else np.nan
+        row |= _handover_columns(ok)
         out.append(row)
     return pd.DataFrame(out)
+
+
+HANDOVER_COUNTS = (
+    ("handed_over", "Released"),
+    ("kept_replayed", "Kept replayed"),
+    ("vanished", "Vanished"),
+    ("left_net", "Left the net"),
+    ("release_overlaps", "Overlaps at release"),
+    ("emergency_brakes", "Emergency braking"),
+)
+"""Hand-over figures summed over a group's episodes: (column, header)."""
+
+
+def _handover_columns(ok: pd.DataFrame) -> dict:
+    """The group's hand-over figures; NaN where its rows have none (results from before issue 14)."""
+    if "release_pose_error_max_m" not in ok.columns or not len(ok):
+        return {c: np.nan for c, _ in HANDOVER_COUNTS} | {"release_pose_error_max_m": np.nan, "drift_5s_m": np.nan}
+    n = ok["drift_5s_n"].astype(float)
+    drift = ok["drift_5s_m"].astype(float).fillna(0.0)
+    return {c: float(ok[c].astype(float).sum()) for c, _ in HANDOVER_COUNTS} | {
+        "release_pose_error_max_m": float(ok["release_pose_error_max_m"].astype(float).max()),
+        "drift_5s_m": float((drift * n).sum() / n.sum()) if n.sum() else np.nan,
+    }
 
 
 def _mean_std(row: pd.Series, metric: TableMetric) -> str:
@@ -134,6 +163,21 @@ def table_cells(table: pd.DataFrame) -> tuple[list[list[str]], list[list[str]]]:
     return main, detail
 
 
+HANDOVER_HEADERS = ("Dataset", "Planner", "Traffic", *(h for _, h in HANDOVER_COUNTS),
+                    "Max release pose error (m)", "Drift at 5 s (m)")
+
+
+def handover_cells(table: pd.DataFrame) -> list[list[str]]:
+    """The text cells of the hand-over table (HANDOVER_HEADERS order), for the groups not under replay."""
+    def num(value, digits: int) -> str:
+        return "-" if pd.isna(value) else f"{value:.{digits}f}"
+
+    return [[str(row["family"]), str(row["planner"]), str(row["traffic"])]
+            + [num(row[c], 0) for c, _ in HANDOVER_COUNTS]
+            + [num(row["release_pose_error_max_m"], 2), num(row["drift_5s_m"], 1)]
+            for _, row in table.iterrows() if row["traffic"] != "replay"]
+
+
 def markdown_table(headers, cells) -> str:
     lines = ["| " + " | ".join(headers) + " |", "|" + "|".join(["---"] * len(headers)) + "|"]
     lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in cells]
@@ -150,6 +194,10 @@ def table_markdown(table: pd.DataFrame) -> str:
         markdown_table(MAIN_HEADERS, main),
         "## Safety details and cost",
         markdown_table(DETAIL_HEADERS, detail),
+        "## Hand-over to SUMO's drivers",
+        "Summed over each group's episodes (docs/metrics.md); the pose error is the largest, the drift "
+        "the mean over the vehicles released at least 5 s before the end.",
+        markdown_table(HANDOVER_HEADERS, handover_cells(table)),
     ]) + "\n"
 
 

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from bridge.session import CAR_FOLLOW_MODEL, CAR_FOLLOW_MODELS
 from eval import cli_args
 
 DEMO_PLANNERS = ("expert", "constant-velocity", "idm", "pdm")
@@ -48,7 +49,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     recording, scenario = resolve_scenario(args.scenario, cache=args.cache)
     planner = spec.make()
     config = EpisodeConfig(traffic=args.traffic, seed=args.seed, fcd_file=args.fcd,
-                           replan_period_s=args.replan_period)
+                           replan_period_s=args.replan_period, car_follow_model=args.car_follow_model,
+                           lateral_resolution_m=args.lateral_resolution)
     result = run_episode(recording, scenario, planner, config)
     print(format_episode(result.row()))
     if args.fcd:
@@ -84,6 +86,10 @@ def register(sub) -> None:
                      "--checkpoint) or learned:VARIANT (a shipped checkpoint); options as in eval, pdm(horizon_s=4)")
     run.add_argument("--checkpoint", type=cli_args.existing_file, default=None, help="checkpoint of the learned planner")
     run.add_argument("--traffic", choices=TRAFFIC_MODES, default="replay")
+    run.add_argument("--car-follow-model", choices=CAR_FOLLOW_MODELS, default=CAR_FOLLOW_MODEL,
+                     help=f"SUMO's model of the released drivers (default {CAR_FOLLOW_MODEL})")
+    run.add_argument("--lateral-resolution", type=cli_args.positive, default=None,
+                     help="metres: SUMO's sublane model, so that its drivers see lateral positions in a lane")
     run.add_argument("--seed", type=cli_args.seed, default=0)
     run.add_argument("--replan-period", type=cli_args.replan_period, default=0.1,
                      help="seconds between plans (multiple of 0.1)")

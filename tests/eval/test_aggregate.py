@@ -70,3 +70,26 @@ def test_table_command_prints_and_writes_the_paper_layout(tmp_path, capsys):
     csv = pd.read_csv(tmp_path / "table.csv")
     assert set(csv["traffic"]) == {"replay", "reactive"}
     assert csv.set_index("traffic").loc["replay", "errors"] == 1
+
+
+HANDOVER = {"kept_replayed": 1, "vanished": 0, "left_net": 1, "release_overlaps": 0, "emergency_brakes": 1}
+
+
+def test_handover_figures_are_summed_per_group_and_drift_is_weighted_by_vehicles():
+    rows = pd.DataFrame([
+        row("A", "p", "reactive", 0, handed_over=4, release_pose_error_max_m=0.1, drift_5s_m=2.0, drift_5s_n=3,
+            **HANDOVER),
+        row("B", "p", "reactive", 0, handed_over=2, release_pose_error_max_m=0.3, drift_5s_m=6.0, drift_5s_n=1,
+            **HANDOVER),
+        row("C", "p", "reactive", 0, handed_over=0, release_pose_error_max_m=0.0, drift_5s_m=float("nan"),
+            drift_5s_n=0, **HANDOVER),
+    ])
+    t = summary_table(rows).iloc[0]
+    assert t["handed_over"] == 6 and t["kept_replayed"] == 3 and t["left_net"] == 3 and t["emergency_brakes"] == 3
+    assert t["release_pose_error_max_m"] == pytest.approx(0.3)
+    assert t["drift_5s_m"] == pytest.approx((2.0 * 3 + 6.0) / 4)
+
+
+def test_results_without_handover_figures_show_none():
+    t = summary_table(pd.DataFrame(ROWS))
+    assert t["release_pose_error_max_m"].isna().all() and t["drift_5s_m"].isna().all()
