@@ -55,6 +55,13 @@ ALLOWANCE_FRACTION = 0.25
 ALLOWANCE_MIN_S = 2.0
 
 
+def allowance_s(duration_s: float) -> float:
+    """How long after its end an episode of ``duration_s`` goes on for an ego that has not arrived yet
+    (a planner a little slower than the expert still succeeds): ALLOWANCE_FRACTION of the episode, at
+    least ALLOWANCE_MIN_S."""
+    return max(ALLOWANCE_MIN_S, ALLOWANCE_FRACTION * duration_s)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One closed-loop episode's definition: the ego, its time window and its goal.
@@ -80,9 +87,8 @@ class Scenario:
 
     @property
     def allowance_s(self) -> float:
-        """How long after ``end_s`` the ego may still arrive (a planner a little slower than the expert
-        succeeds): ALLOWANCE_FRACTION of the episode, at least ALLOWANCE_MIN_S."""
-        return max(ALLOWANCE_MIN_S, ALLOWANCE_FRACTION * self.duration_s)
+        """How long after ``end_s`` the ego may still arrive (``allowance_s`` of the duration)."""
+        return allowance_s(self.duration_s)
 
     @staticmethod
     def from_dict(d: dict, source: str | Path = "<scenario>") -> Scenario:
