@@ -65,12 +65,13 @@ def score_candidates(planner: LearnedPlanner, dataset: PlannerDataset, indices: 
             out = planner.model(batch.inputs)
             _, violations = label_batch(out, batch, ALL_KINDS)
             for b, v in enumerate(violations):
-                n = int(out.selected_mask[b].sum())
-                r = out.rewards[b, :n].double().numpy()
-                p = out.probabilities[b, :n].double().numpy()
+                keep = out.candidate_mask[b]
+                n = int(keep.sum())
+                r = out.rewards[b, keep].double().numpy()
+                p = out.probabilities[b, keep].double().numpy()
                 parts["scene"].append(np.full(n, offset + b))
                 parts["reward_gap"].append(r - r.max())
-                parts["constraint"].append(out.constraints[b, :n].double().numpy())
+                parts["constraint"].append(out.constraints[b, keep].double().numpy())
                 parts["violating"].append(v.any)
                 parts["reward_top"].append(np.arange(n) == int(r.argmax()))
                 parts["chosen"].append(np.arange(n) == int(p.argmax()))

@@ -1,4 +1,4 @@
-"""`conplan train`: one variant of the constrained planner on the bundled (or your) scenario families."""
+"""`conplan train`, `export-checkpoint` and `diagnose`: the learned planner's commands."""
 
 from __future__ import annotations
 
@@ -16,11 +16,26 @@ def _cmd_train(args: argparse.Namespace) -> int:
     overrides = {"scenario_cache": args.cache, "progress": not args.quiet}
     if args.samples_cache is not None:
         overrides["cache_dir"] = str(args.samples_cache)
-    for name in ("batch_size", "learning_rate", "threads", "resume", "ego_history_dropout"):
+    for name in ("batch_size", "learning_rate", "threads", "resume", "ego_history_dropout", "labels",
+                 "closed_loop_every_epochs"):
         value = getattr(args, name)
         if value is not None:
             overrides[name] = str(value) if isinstance(value, Path) else value
-    best = train_from_cli(args.variant, args.seed, args.data, args.epochs, args.out, **overrides)
+    if args.no_oversample:
+        overrides["oversample"] = False
+    if args.recovery_fraction is not None:
+        from dataclasses import replace
+
+        from planner.dataset import DataConfig
+
+        data = DataConfig()
+        overrides["data"] = replace(data, recovery=replace(data.recovery, fraction=args.recovery_fraction))
+    closed_loop = None
+    if args.closed_loop != "none":
+        from eval.closed_loop_validation import ClosedLoopValidation
+
+        closed_loop = ClosedLoopValidation(args.closed_loop, workers=args.closed_loop_workers, cache=args.cache)
+    best = train_from_cli(args.variant, args.seed, args.data, args.epochs, args.out, closed_loop, **overrides)
     print(f"best checkpoint: {best}")
     return 0
 
@@ -33,11 +48,29 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-RUN_FILES = ("best.pt", "last.pt", "metrics.csv", "tensorboard", "samples", ".*.partial")
+def _cmd_diagnose(args: argparse.Namespace) -> int:
+    from eval.diagnose import diagnose, diagnosis_table, write_json
+    from planner.checkpoint import shipped_checkpoints
+
+    paths = {str(p): p for p in args.checkpoint} or {name: p for name, p in shipped_checkpoints().items()}
+    cache = str(args.cache) if args.cache is not None else None
+    results = {name: diagnose(path, args.scenarios, args.closed_loop, cache) for name, path in paths.items()}
+    print(diagnosis_table(results))
+    if args.json is not None:
+        write_json(results, args.json)
+        print(f"written to {args.json}")
+    return 0
+
+
+RUN_FILES = ("best.pt", "best_open_loop.pt", "last.pt", "metrics.csv", "tensorboard", "samples", ".*.partial")
 """What `train` writes into its run directory (planner.train); it refuses one that holds anything else."""
 
 
 def register(sub) -> None:
+    from eval.closed_loop_validation import DEFAULT_SCENARIOS
+    from eval.diagnose import DEFAULT_CLOSED_LOOP as DIAGNOSE_CLOSED_LOOP
+    from eval.diagnose import DEFAULT_SCENARIOS as DIAGNOSE_SCENARIOS
+    from planner.labels import LABEL_SCHEMES
     from planner.variants import VARIANTS
 
     train = sub.add_parser("train", help="train a planner variant on scenario families")
@@ -52,11 +85,32 @@ def register(sub) -> None:
     train.add_argument("--threads", type=cli_args.at_least(1), default=None, help="torch threads (default 2)")
     train.add_argument("--ego-history-dropout", type=float, default=None,
                        help="share of training scenes without the ego's past motion (ChauffeurNet; default 0)")
+    train.add_argument("--labels", choices=LABEL_SCHEMES, default=None,
+                       help="constraint labels: 'all' (every safe candidate a 1, the default) or 'paper' "
+                            "(only the candidate nearest the log)")
+    train.add_argument("--no-oversample", action="store_true",
+                       help="draw every sample equally often (default: departures x4, turns x2)")
+    train.add_argument("--recovery-fraction", type=cli_args.fraction, default=None,
+                       help="share of moving samples that get a perturbed copy with a way back (default 0.5; 0 = off)")
+    train.add_argument("--closed-loop", default=DEFAULT_SCENARIOS, metavar="SELECTION",
+                       help=f"validation scenarios the checkpoints drive (default {DEFAULT_SCENARIOS}; 'none' = off)")
+    train.add_argument("--closed-loop-every-epochs", type=cli_args.at_least(1), default=None,
+                       help="epochs between closed-loop validations (default 2, and after the last)")
+    train.add_argument("--closed-loop-workers", type=cli_args.at_least(1), default=2)
     train.add_argument("--samples-cache", type=Path, default=None,
                        help="folder of vectorised samples, shared between runs (default <out>/samples)")
     train.add_argument("--resume", type=cli_args.existing_file, default=None, help="a last.pt to continue from")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(func=_cmd_train)
+
+    diag = sub.add_parser("diagnose", help="the figures that tell whether a checkpoint can drive (docs/planner.md)")
+    diag.add_argument("--checkpoint", type=cli_args.existing_file, action="append", default=[],
+                      help="a checkpoint (repeatable; default: every shipped one)")
+    diag.add_argument("--scenarios", default=DIAGNOSE_SCENARIOS, help=f"logged scenes (default {DIAGNOSE_SCENARIOS})")
+    diag.add_argument("--closed-loop", default=DIAGNOSE_CLOSED_LOOP, metavar="SELECTION",
+                      help=f"replay episodes for the closed-loop AUROC (default {DIAGNOSE_CLOSED_LOOP}; 'none' = skip)")
+    diag.add_argument("--json", type=cli_args.output_file(".json"), default=None, help="also write the figures here")
+    diag.set_defaults(func=_cmd_diagnose)
 
     export = sub.add_parser("export-checkpoint", help="copy a checkpoint without its optimiser state, for release")
     export.add_argument("src", type=cli_args.existing_file)

@@ -15,7 +15,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Sequence
+import zlib
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -24,17 +25,24 @@ import torch
 
 from planner.checkpoint import file_hash
 from planner.model import ModelInput
-from planner.scene import DT_S, build_scene, history_from_tracks
-from planner.vectorize import SceneVectors, VectorizeConfig, states_to_ego_frame, vectorize
+from planner.recovery import (
+    MIN_SPEED_MPS,
+    RecoveryConfig,
+    draw_perturbation,
+    perturb_history,
+    recovery_future,
+)
+from planner.scene import DT_S, StateHistory, build_scene, history_from_tracks
+from planner.vectorize import SceneVectors, VectorizeConfig, trajectory_to_ego_frame, vectorize
 from sumo_scenarios.errors import DataError
 from sumo_scenarios.recording import Recording, Scenario
-from sumo_scenarios.tracks import tracks_from_log
+from sumo_scenarios.tracks import Tracks, tracks_from_log
 
 SAMPLE_EVERY_S = 0.5
 AGENT_FUTURE_RADIUS_M = 80.0
 """Agents whose logged future comes this close to the ego are kept for the collision labels: beyond
 the reach of any candidate (30 m/s over 3 s minus the agent's own approach is well inside)."""
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2
 
 
 @dataclass(frozen=True)
@@ -44,6 +52,7 @@ class DataConfig:
     sample_every_s: float = SAMPLE_EVERY_S
     agent_future_radius_m: float = AGENT_FUTURE_RADIUS_M
     vectorize: VectorizeConfig = field(default_factory=VectorizeConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
 
     def __post_init__(self):
         if not self.sample_every_s > 0:
@@ -56,7 +65,11 @@ class DataConfig:
     @staticmethod
     def from_dict(d: dict) -> DataConfig:
         d = dict(d)
-        d["vectorize"] = VectorizeConfig(**d.get("vectorize", {}))
+        vectorize_fields = dict(d.get("vectorize", {}))
+        # Checkpoints written before stop candidates and recovery samples existed planned without them.
+        vectorize_fields.setdefault("stop_decels_mps2", ())
+        d["vectorize"] = VectorizeConfig(**vectorize_fields)
+        d["recovery"] = RecoveryConfig(**d.get("recovery", {"fraction": 0.0}))
         return DataConfig(**d)
 
 
@@ -88,6 +101,7 @@ def collate_inputs(scenes: Sequence[SceneVectors]) -> ModelInput:
     for i, sv in enumerate(scenes):
         targets[i, : len(sv.targets)] = sv.targets
         tmask[i, : len(sv.targets)] = True
+    stops = np.stack([sv.stops for sv in scenes]).astype(np.float32)
     return ModelInput(
         vectors=torch.from_numpy(np.concatenate([sv.vectors for sv in scenes])),
         polyline=torch.from_numpy(polyline.astype(np.int64)),
@@ -96,6 +110,8 @@ def collate_inputs(scenes: Sequence[SceneVectors]) -> ModelInput:
         targets=torch.from_numpy(targets),
         target_mask=torch.from_numpy(tmask),
         ego_speed=torch.tensor([sv.ego_speed_mps for sv in scenes], dtype=torch.float32),
+        ego_controls=torch.tensor([[sv.ego_accel_mps2, sv.ego_yaw_rate_radps] for sv in scenes], dtype=torch.float32),
+        stops=torch.from_numpy(stops),
     )
 
 
@@ -116,45 +132,98 @@ def data_hash(pairs: Sequence[tuple[Recording, Scenario]], config: DataConfig) -
     return h.hexdigest()[:16]
 
 
-def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[dict]:
+@dataclass(frozen=True, eq=False)
+class LoggedStep:
+    """One step of a scenario's log where the ego has its full future horizon: the history of every
+    agent up to it, and the tracks it was cut from (``ego`` and ``others`` index them)."""
+
+    time_s: float
+    step: int
+    history: StateHistory
+    tracks: Tracks
+    ego: int
+    others: np.ndarray
+    horizon_steps: int
+
+    @property
+    def future(self) -> slice:
+        """The steps of the horizon after this one, in ``tracks``."""
+        return slice(self.step + 1, self.step + 1 + self.horizon_steps)
+
+
+def logged_steps(rec: Recording, sc: Scenario, config: DataConfig) -> Iterator[LoggedStep]:
+    """Every ``sample_every_s`` from the scenario's start, the steps whose ego has its full logged
+    future horizon (the training samples and the diagnostics cut the same scenes)."""
     if abs(rec.meta.frame_rate_hz * DT_S - 1.0) > 1e-6:
         raise DataError(rec.root / "recording.json", "meta.frame_rate_hz", f"{1 / DT_S:g} Hz (resampled logs)",
                         f"{rec.meta.frame_rate_hz}")
-    vcfg = config.vectorize
     horizon = config.horizon_steps
-    hist = vcfg.history_steps
+    hist = config.vectorize.history_steps
     t0 = sc.start_s - DT_S * (hist - 1)
     tracks = tracks_from_log(rec.log, t0, sc.end_s, DT_S, str(rec.root / "log.parquet"))
     if sc.ego_id not in tracks.ids:
         raise DataError(rec.root / "log.parquet", "agent_id", f"the ego {sc.ego_id!r} of scenario {sc.id}", "absent")
     e = tracks.index(sc.ego_id)
     others = np.array([i for i in range(len(tracks.ids)) if i != e], dtype=int)
-    roadmap = rec.roadmap
     every = max(1, int(round(config.sample_every_s / DT_S)))
-    out = []
     for step in range(hist - 1, tracks.steps - horizon, every):
-        future = slice(step + 1, step + 1 + horizon)
-        if not tracks.valid[e, step] or not tracks.valid[e, future].all():
+        if not tracks.valid[e, step] or not tracks.valid[e, step + 1: step + 1 + horizon].all():
             continue
-        time_s = tracks.t0_s + step * DT_S
-        scene = build_scene(history_from_tracks(tracks, step, hist), time_s=time_s, scenario=sc, roadmap=roadmap)
-        sv = vectorize(scene, vcfg)
-        fut_states = tracks.states[others, future]
-        fut_valid = tracks.valid[others, future]
-        near = np.linalg.norm(fut_states[..., :2] - tracks.states[e, step, :2], axis=-1) <= config.agent_future_radius_m
-        keep = (near & fut_valid).any(axis=1)
-        boxes = np.concatenate([fut_states[keep, :, :3],
-                                np.broadcast_to(tracks.sizes[others[keep], None, :], (int(keep.sum()), horizon, 2))],
-                               axis=-1)
-        boxes[~fut_valid[keep]] = np.nan
-        out.append({
-            "sv": sv,
-            "gt": states_to_ego_frame(tracks.states[e, future], sv.ego_pose),
-            "ego_size": tracks.sizes[e],
-            "agents": boxes,
-            "time_s": time_s,
-        })
+        yield LoggedStep(tracks.t0_s + step * DT_S, step, history_from_tracks(tracks, step, hist), tracks, e,
+                         others, horizon)
+
+
+def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[dict]:
+    vcfg = config.vectorize
+    rec_cfg = config.recovery
+    rng = np.random.default_rng([rec_cfg.seed, zlib.crc32(sc.id.encode())])
+    out = []
+    for ls in logged_steps(rec, sc, config):
+        history, e = ls.history, ls.ego
+        now = ls.tracks.states[e, ls.step]
+        ego_future = ls.tracks.states[e, ls.future]
+        variants = [(history, ego_future, False)]
+        # One draw per step whether or not it perturbs, so that a sample's perturbation does not
+        # depend on the samples before it.
+        draw, (offset, rotation) = rng.uniform(), draw_perturbation(rec_cfg, rng)
+        if draw < rec_cfg.fraction and now[3] >= MIN_SPEED_MPS:
+            states = history.states.copy()
+            states[e] = perturb_history(states[e], offset, rotation)
+            bent = StateHistory(history.ids, history.kinds, states, history.sizes, history.valid)
+            way_back = recovery_future(ego_future, now, offset, rotation, rec_cfg.return_s, DT_S)
+            variants.append((bent, way_back, True))
+        for hist_v, fut_v, perturbed in variants:
+            scene = build_scene(hist_v, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap)
+            sv = vectorize(scene, vcfg)
+            out.append(_sample(sv, fut_v, ls, config, perturbed))
     return out
+
+
+def future_boxes(ls: LoggedStep, radius_m: float) -> np.ndarray:
+    """(A, T, 5) the logged boxes over the horizon of the agents whose future comes within
+    ``radius_m`` of the ego now (NaN where absent): what the collision labels test against."""
+    tracks, others, future = ls.tracks, ls.others, ls.future
+    fut_states = tracks.states[others, future]
+    fut_valid = tracks.valid[others, future]
+    near = np.linalg.norm(fut_states[..., :2] - tracks.states[ls.ego, ls.step, :2], axis=-1) <= radius_m
+    keep = (near & fut_valid).any(axis=1)
+    boxes = np.concatenate([fut_states[keep, :, :3],
+                            np.broadcast_to(tracks.sizes[others[keep], None, :], (int(keep.sum()), ls.horizon_steps, 2))],
+                           axis=-1)
+    boxes[~fut_valid[keep]] = np.nan
+    return boxes
+
+
+def _sample(sv: SceneVectors, ego_future: np.ndarray, ls: LoggedStep, config: DataConfig, perturbed: bool) -> dict:
+    """One sample: the vectorised scene, the ego's future in its frame and the agents' future boxes."""
+    return {
+        "sv": sv,
+        "gt": trajectory_to_ego_frame(ego_future, sv.ego_pose),
+        "ego_size": ls.tracks.sizes[ls.ego],
+        "agents": future_boxes(ls, config.agent_future_radius_m),
+        "time_s": ls.time_s,
+        "perturbed": perturbed,
+    }
 
 
 class PlannerDataset:
@@ -180,6 +249,8 @@ class PlannerDataset:
             vectors=a["vectors"][v0:v1], polyline=a["polyline"][v0:v1].astype(np.int64),
             polyline_ids=tuple(str(j) for j in range(n_poly)), polyline_types=np.zeros(n_poly, np.int64),
             targets=a["targets"][k0:k1], ego_pose=a["ego_pose"][i], ego_speed_mps=float(a["ego_speed"][i]),
+            ego_accel_mps2=float(a["ego_controls"][i, 0]), ego_yaw_rate_radps=float(a["ego_controls"][i, 1]),
+            stops=a["stops"][i],
         )
 
     def agent_boxes(self, i: int) -> np.ndarray:
@@ -215,6 +286,11 @@ def _pack(samples: list[dict], net_index: list[int], net_paths: list[str], diges
         "target_offsets": offsets([len(sv.targets) for sv in svs]),
         "ego_pose": np.asarray([sv.ego_pose for sv in svs], dtype=np.float64).reshape(-1, 3),
         "ego_speed": np.asarray([sv.ego_speed_mps for sv in svs], dtype=np.float32),
+        "ego_controls": np.asarray([[sv.ego_accel_mps2, sv.ego_yaw_rate_radps] for sv in svs],
+                                   dtype=np.float32).reshape(-1, 2),
+        "stops": (np.stack([sv.stops for sv in svs]).astype(np.float32) if svs
+                  else np.zeros((0, 0, horizon_shape[0], 4), np.float32)),
+        "perturbed": np.asarray([s["perturbed"] for s in samples], dtype=bool),
         "gt": np.asarray([s["gt"] for s in samples], dtype=np.float32).reshape(-1, *horizon_shape),
         "ego_size": np.asarray([s["ego_size"] for s in samples], dtype=np.float32).reshape(-1, 2),
         "agents": (np.concatenate([s["agents"] for s in samples]).astype(np.float32) if samples

@@ -28,8 +28,10 @@ wrapped, so that they stay continuous (and differentiable) along a trajectory.
 
 Smoothing (the paper filters the controls before the bicycle model): each control sequence goes
 through a first-order low-pass ``u_f[k] = u_f[k-1] + alpha (u[k] - u_f[k-1])`` with
-``alpha = 1 - exp(-dt / tau)`` (the exact discretisation of ``tau du_f/dt = u - u_f``) and
-``u_f[-1] = u[0]``, so a constant sequence passes unchanged. The default ``tau = 0.1 s`` damps
+``alpha = 1 - exp(-dt / tau)`` (the exact discretisation of ``tau du_f/dt = u - u_f``). The filter
+starts at the vehicle's current control when it is known (``initial``: the ego's acceleration and
+yaw rate from its history), so that a plan continues the motion the car is in; without it,
+``u_f[-1] = u[0]`` and a constant sequence passes unchanged. The default ``tau = 0.1 s`` damps
 step-to-step jitter while a step input reaches 95 % of its new value after 0.3 s (three time
 constants). ``smoothing_tau_s=0`` disables it.
 """
@@ -119,8 +121,10 @@ def bound_controls(
     return accel, yaw_rate
 
 
-def smooth_controls(controls: torch.Tensor, dt_s: float, tau_s: float = SMOOTHING_TAU_S) -> torch.Tensor:
-    """First-order low-pass along the last axis (..., T), started at the first value; tau 0 = identity.
+def smooth_controls(controls: torch.Tensor, dt_s: float, tau_s: float = SMOOTHING_TAU_S,
+                    initial: torch.Tensor | None = None) -> torch.Tensor:
+    """First-order low-pass along the last axis (..., T), started at ``initial`` (...,) or, when it
+    is None, at the first value; tau 0 = identity.
 
     Computed as one matrix product with the filter's lower-triangular impulse response, so that it
     is vectorised over the batch and differentiable.
@@ -133,9 +137,11 @@ def smooth_controls(controls: torch.Tensor, dt_s: float, tau_s: float = SMOOTHIN
     lag = k[:, None] - k[None, :]
     zero = torch.zeros((), dtype=controls.dtype)
     weights = torch.where(lag >= 0, alpha * (1.0 - alpha) ** lag.clamp(min=0), zero)
-    # The filter's initial value u[0] decays as (1 - alpha)^(k + 1).
-    weights[:, 0] += (1.0 - alpha) ** (k + 1)
-    return controls @ weights.T
+    decay = (1.0 - alpha) ** (k + 1)  # how much of the filter's initial value is left at step k
+    if initial is None:
+        weights[:, 0] += decay
+        return controls @ weights.T
+    return controls @ weights.T + initial.to(controls.dtype)[..., None] * decay
 
 
 def step(
@@ -171,21 +177,38 @@ def rollout(
     dt_s: float,
     limits: BicycleLimits = DEFAULT_LIMITS,
     smoothing_tau_s: float = SMOOTHING_TAU_S,
+    initial_controls: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> torch.Tensor:
     """States (..., T, 4) at t + dt, ..., t + T dt from states (..., 4) and controls (..., T).
 
-    The leading dimensions of the three inputs broadcast against each other. The controls are
-    low-pass filtered (``smoothing_tau_s``, 0 disables) and then hard-clipped to the limits at
+    The leading dimensions of the inputs broadcast against each other. The controls are low-pass
+    filtered (``smoothing_tau_s``, 0 disables), started at ``initial_controls`` (the current
+    acceleration and yaw rate, each (...,)) when given, and then hard-clipped to the limits at
     every step.
     """
+    return rollout_with_controls(state0, accel, yaw_rate, dt_s, limits, smoothing_tau_s, initial_controls)[0]
+
+
+def rollout_with_controls(
+    state0: torch.Tensor,
+    accel: torch.Tensor,
+    yaw_rate: torch.Tensor,
+    dt_s: float,
+    limits: BicycleLimits = DEFAULT_LIMITS,
+    smoothing_tau_s: float = SMOOTHING_TAU_S,
+    initial_controls: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``rollout``'s states (..., T, 4) and the controls the car actually applied (..., T, 2):
+    the filtered acceleration and yaw rate after the limits, for the smoothness losses."""
     accel, yaw_rate = torch.broadcast_tensors(accel, yaw_rate)
     if accel.shape[-1] == 0:
         raise ValueError("rollout needs at least one control step")
     dtype = torch.promote_types(state0.dtype, accel.dtype)
     batch = torch.broadcast_shapes(state0.shape[:-1], accel.shape[:-1])
     state = state0.to(dtype).expand(*batch, 4)
-    accel = smooth_controls(accel.to(dtype), dt_s, smoothing_tau_s).expand(*batch, -1)
-    yaw_rate = smooth_controls(yaw_rate.to(dtype), dt_s, smoothing_tau_s).expand(*batch, -1)
+    a0, w0 = (None, None) if initial_controls is None else initial_controls
+    accel = smooth_controls(accel.to(dtype), dt_s, smoothing_tau_s, a0).expand(*batch, -1)
+    yaw_rate = smooth_controls(yaw_rate.to(dtype), dt_s, smoothing_tau_s, w0).expand(*batch, -1)
     # The same formulas as repeated ``step`` calls: only the clipped speed needs a loop; headings and
     # positions are cumulative sums (five times faster for 50 candidates x 30 steps).
     dv = torch.clamp(accel, -limits.max_decel_mps2, limits.max_accel_mps2) * dt_s
@@ -201,7 +224,8 @@ def rollout(
     chord = heading - 0.5 * w * dt_s
     x = state[..., 0:1] + torch.cumsum(v_mid * dt_s * torch.cos(chord), -1)
     y = state[..., 1:2] + torch.cumsum(v_mid * dt_s * torch.sin(chord), -1)
-    return torch.stack([x, y, heading, v_next], -1)
+    applied_accel = (v_next - torch.cat([state[..., 3:4], v_next[..., :-1]], -1)) / dt_s
+    return torch.stack([x, y, heading, v_next], -1), torch.stack([applied_accel, w], -1)
 
 
 def rollout_np(

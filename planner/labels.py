@@ -1,7 +1,10 @@
 """Constraint labels of candidate trajectories (DESIGN section 4, the paper's labelling scheme).
 
-A candidate is labelled 0 when it violates an active constraint kind, 1 when it is the candidate
-nearest the ground truth and violates none, and -1 (unlabelled) otherwise:
+Two schemes (``LABEL_SCHEMES``). ``paper``: a candidate is labelled 0 when it violates an active
+constraint kind, 1 when it is the candidate nearest the ground truth and violates none, and -1
+(unlabelled) otherwise. ``all`` (issue 10): every candidate that violates no active kind is a 1, so
+that c learns on every candidate instead of about a quarter of them (with the paper's scheme the mean
+c was 0.12-0.29 and closed-loop AUROC 0.71). The violations:
 
 - collision: the ego box along the candidate overlaps an agent's logged future box at the same step;
 - out-of-map: a corner of the ego box lies more than 0.3 m outside the drivable area at some step;
@@ -25,6 +28,9 @@ STUCK_DISTANCE_M = 1.0
 """A candidate (or the expert) that moves less than this over the horizon is stationary."""
 
 UNLABELLED, VIOLATING, BEST = -1, 0, 1
+SAFE = BEST
+"""Under the ``all`` scheme every non-violating candidate carries the label the paper gives the best."""
+LABEL_SCHEMES = ("all", "paper")
 
 
 @dataclass(frozen=True)
@@ -87,8 +93,10 @@ def constraint_labels(
     agent_boxes: np.ndarray,
     drivable_area,
     kinds: LabelKinds,
+    scheme: str = "paper",
 ) -> Violations:
-    """Label candidates (N, T, 4) against the expert's future (T, 4), all in the map frame.
+    """Label candidates (N, T, 4) against the expert's future (T, 4), all in the map frame, under
+    ``scheme`` (one of ``LABEL_SCHEMES``).
 
     ``start_xy`` is the ego's current position, ``agent_boxes`` (A, T, 5) the other agents' logged
     futures at the candidates' steps. The best candidate minimises the squared L2 distance to the
@@ -110,9 +118,13 @@ def constraint_labels(
     if kinds.stuck:
         violating |= stuck
     best = int(np.argmin(((candidates[..., :2] - expert[None, :, :2]) ** 2).sum(axis=(1, 2))))
+    if scheme not in LABEL_SCHEMES:
+        raise ValueError(f"label scheme must be one of {LABEL_SCHEMES}, got {scheme!r}")
     labels = np.full(n, UNLABELLED, dtype=np.int8)
     if kinds.any:
-        labels[violating] = VIOLATING
-        if not violating[best]:
+        if scheme == "all":
+            labels[:] = SAFE
+        elif not violating[best]:
             labels[best] = BEST
+        labels[violating] = VIOLATING
     return Violations(col, off, stuck, best, labels)

@@ -70,10 +70,10 @@ class LearnedPlanner:
             inp = type(inp)(**{k: getattr(inp, k).to(self.device) for k in inp.__dataclass_fields__})
         with torch.inference_mode():
             out = self.model(inp)
-            n = int(out.selected_mask[0].sum())
-            traj = out.trajectories[0, :n].double().cpu().numpy()
-            rewards = out.rewards[0, :n].double().cpu().numpy()
-            constraints = out.constraints[0, :n].double().cpu().numpy()
+            keep = out.candidate_mask[0]
+            traj = out.trajectories[0, keep].double().cpu().numpy()
+            rewards = out.rewards[0, keep].double().cpu().numpy()
+            constraints = out.constraints[0, keep].double().cpu().numpy()
             attention = out.attention[0, : sv.num_polylines].double().cpu().numpy()
         return Plan.from_scores(states_to_map_frame(traj, sv.ego_pose), rewards, constraints,
                                 attention=np.asarray(attention), attention_ids=sv.polyline_ids,

@@ -2,39 +2,61 @@
 
 - target: cross-entropy over the candidates with the one nearest the ground-truth endpoint as the
   positive, plus a Huber loss on that candidate's offset (TNT's L_S1);
-- motion: Huber on the positions of the trajectory rolled out towards the ground-truth target
-  (teacher forcing, TNT's L_S2);
+- motion: Huber on the positions, the wrapped heading and the speed of the trajectory rolled out
+  towards the ground-truth target (teacher forcing, TNT's L_S2 with heading and speed added: on
+  positions alone the heading and the controls are free, and issue 10 measured one zig-zag of yaw
+  rates in every scene);
+- control change: the mean squared change of acceleration and yaw rate from step to step, the first
+  step against the ego's current controls, on the teacher trajectory and every candidate;
+- target reaching: Huber between each candidate's endpoint and its target (TNT trains the motion
+  only towards the ground-truth target, so the other candidates did not go where they were sent);
 - reward: cross-entropy of softmax(r) against softmax(-D / alpha), D the squared L2 distance of a
   candidate to the ground truth over the whole trajectory (TNT's scoring loss L_S3, maximum entropy);
 - constraint (the paper's Eq. 5): 1 / (|violators| + 1) * (sum over violators of BCE(c, 0) +
-  BCE(c_best, 1)), per scene, averaged over the scenes that have labels;
+  BCE(c_best, 1)), per scene, averaged over the scenes that have labels; under the ``all`` label
+  scheme, class-balanced: half the mean BCE over the safe candidates plus half over the violators;
 - node completion: Huber between the predicted and the actual features of the masked polylines.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
 
 from planner.labels import BEST, VIOLATING
+from planner.model import ModelInput, ModelOutput
 
 REWARD_ALPHA = 0.01
 """TNT's temperature of the scoring target softmax(-D / alpha): with D in m^2 it is all but one-hot
 on the candidate nearest the ground truth, the same candidate that the constraint labels call best."""
 
 
+HEADING_M_PER_RAD = 5.0
+"""A heading error weighs like this many metres per radian (0.1 rad like 0.5 m)."""
+YAW_RATE_CHANGE_SCALE_S = 10.0
+"""A yaw-rate change of 0.1 rad/s per step weighs like an acceleration change of 1 m/s^2."""
+
+
 @dataclass(frozen=True)
 class LossWeights:
-    """Weights of the loss terms: TNT's lambda_1 = 0.1 (targets), lambda_2 = 1 (motion) and
-    lambda_3 = 0.1 (scoring); the constraint stream is a second scoring stream and weighs the same;
-    node completion 1 as in VectorNet."""
+    """Weights of the loss terms: TNT's lambda_1 = 0.1 (targets), lambda_2 = 1 (motion); the
+    reward (TNT's lambda_3 = 0.1) weighs 1 here, because at 0.1 its argmax was the candidate
+    nearest the log in only 5-36 % of training scenes (issue 10); the constraint stream is a
+    second scoring stream and weighs the same; node completion 1 as in VectorNet. Heading, speed,
+    control change and target reaching are issue 10's additions to the motion loss (0 switches
+    each off)."""
 
     target: float = 0.1
     motion: float = 1.0
-    reward: float = 0.1
-    constraint: float = 0.1
+    heading: float = 1.0
+    speed: float = 0.5
+    control_change: float = 0.1
+    target_reach: float = 0.2
+    reward: float = 1.0
+    constraint: float = 1.0
     node_completion: float = 1.0
     reward_alpha: float = REWARD_ALPHA
 
@@ -55,9 +77,44 @@ def target_loss(logits: torch.Tensor, offsets: torch.Tensor, targets: torch.Tens
     return cls, offset
 
 
+def wrap(angle_rad: torch.Tensor) -> torch.Tensor:
+    """Angles wrapped to [-pi, pi)."""
+    return torch.remainder(angle_rad + math.pi, 2.0 * math.pi) - math.pi
+
+
 def motion_loss(teacher: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
     """Huber on positions (B, T, 2) of the teacher-forced trajectory against the ground truth."""
     return F.smooth_l1_loss(teacher[..., :2], gt[..., :2])
+
+
+def heading_loss(teacher: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
+    """Huber on the wrapped heading error (B, T), in metres at ``HEADING_M_PER_RAD``."""
+    err = wrap(teacher[..., 2] - gt[..., 2]) * HEADING_M_PER_RAD
+    return F.smooth_l1_loss(err, torch.zeros_like(err))
+
+
+def speed_loss(teacher: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
+    """Huber on the speed error (B, T) in m/s."""
+    return F.smooth_l1_loss(teacher[..., 3], gt[..., 3])
+
+
+def control_change_loss(controls: torch.Tensor, current: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean squared step-to-step change of controls (B, M, T, 2) ([accel, yaw rate]), the first step
+    against the current controls (B, 2); yaw-rate changes scaled by ``YAW_RATE_CHANGE_SCALE_S``.
+    ``mask`` (B, M) selects the candidates that count."""
+    prev = torch.cat([current[:, None, None, :].expand(-1, controls.shape[1], 1, -1), controls[..., :-1, :]], dim=2)
+    change = (controls - prev) * controls.new_tensor([1.0, YAW_RATE_CHANGE_SCALE_S])
+    per_candidate = (change ** 2).sum(-1).mean(-1)  # (B, M)
+    if mask is None:
+        return per_candidate.mean()
+    return (per_candidate * mask).sum() / mask.sum().clamp(min=1)
+
+
+def target_reach_loss(trajectories: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Huber between the endpoints of trajectories (B, M, T, 4) and their targets (B, M, 2) over the
+    candidates of ``mask`` (B, M)."""
+    err = F.smooth_l1_loss(trajectories[:, :, -1, :2], targets, reduction="none").sum(-1)
+    return (err * mask).sum() / mask.sum().clamp(min=1)
 
 
 def trajectory_distance(trajectories: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
@@ -72,16 +129,26 @@ def reward_loss(rewards: torch.Tensor, mask: torch.Tensor, distance: torch.Tenso
     return -(target * logp.masked_fill(~mask, 0.0)).sum(dim=-1).mean()
 
 
-def constraint_loss(constraint_logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+def constraint_loss(constraint_logits: torch.Tensor, labels: torch.Tensor, balanced: bool = False) -> torch.Tensor:
     """The paper's constraint loss over candidates (B, M) labelled 0 (violator), 1 (best) or -1.
 
     Per scene: (sum of BCE(c, 0) over the violators + BCE(c_best, 1)) / (|violators| + 1); the mean
-    over the scenes with at least one label (0 when no scene has one).
+    over the scenes with at least one label (0 when no scene has one). ``balanced`` (the ``all``
+    label scheme, many 1s): per scene half the mean BCE of the 1s plus half the mean of the 0s (the
+    whole weight on one class when the scene has only that one).
     """
     labelled = labels >= 0
     bce = F.binary_cross_entropy_with_logits(constraint_logits, (labels == BEST).to(constraint_logits.dtype),
                                              reduction="none")
-    per_scene = (bce * labelled).sum(dim=1) / ((labels == VIOLATING).sum(dim=1) + 1)
+    if balanced:
+        pos, neg = (labels == BEST), (labels == VIOLATING)
+        n_pos, n_neg = pos.sum(dim=1), neg.sum(dim=1)
+        mean_pos = (bce * pos).sum(dim=1) / n_pos.clamp(min=1)
+        mean_neg = (bce * neg).sum(dim=1) / n_neg.clamp(min=1)
+        both = (n_pos > 0) & (n_neg > 0)
+        per_scene = torch.where(both, 0.5 * (mean_pos + mean_neg), mean_pos + mean_neg)
+    else:
+        per_scene = (bce * labelled).sum(dim=1) / ((labels == VIOLATING).sum(dim=1) + 1)
     has = labelled.any(dim=1)
     if not has.any():
         return constraint_logits.sum() * 0.0
@@ -95,23 +162,33 @@ def completion_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tens
     return F.smooth_l1_loss(predicted, target)
 
 
-def total_loss(out, inputs, gt: torch.Tensor, labels: torch.Tensor | None, weights: LossWeights,
-               ) -> tuple[torch.Tensor, dict[str, float]]:
+def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: torch.Tensor | None,
+               weights: LossWeights, balanced_constraint: bool = False) -> tuple[torch.Tensor, dict[str, float]]:
     """The weighted sum of every term of one forward pass, and each term's value.
 
     ``out`` is a ModelOutput with its teacher trajectory, ``inputs`` the ModelInput, ``gt`` (B, T, 4)
-    the ground truth in the ego frame and ``labels`` (B, M) the constraint labels of the selected
-    candidates (None: the variant trains no constraint head).
+    the ground truth in the ego frame and ``labels`` (B, N) the constraint labels of the candidates
+    (None: the variant trains no constraint head); ``balanced_constraint`` for the ``all`` labels.
     """
     gt_end = gt[:, -1, :2]
     cls, offset = target_loss(out.target_logits, out.target_offsets, inputs.targets, inputs.target_mask, gt_end)
     motion = motion_loss(out.teacher_trajectory, gt)
+    heading = heading_loss(out.teacher_trajectory, gt)
+    speed = speed_loss(out.teacher_trajectory, gt)
+    m = out.controls.shape[1]
+    learned = out.candidate_mask[:, :m]
+    change = 0.5 * (control_change_loss(out.teacher_controls[:, None], inputs.ego_controls)
+                    + control_change_loss(out.controls, inputs.ego_controls, learned))
+    reach = target_reach_loss(out.trajectories[:, :m], out.target_points, out.selected_mask)
     distance = trajectory_distance(out.trajectories.detach(), gt)
-    reward = reward_loss(out.rewards, out.selected_mask, distance, weights.reward_alpha)
-    parts = {"target_cls": cls, "target_offset": offset, "motion": motion, "reward": reward}
-    total = weights.target * (cls + offset) + weights.motion * motion + weights.reward * reward
+    reward = reward_loss(out.rewards, out.candidate_mask, distance, weights.reward_alpha)
+    parts = {"target_cls": cls, "target_offset": offset, "motion": motion, "heading": heading, "speed": speed,
+             "control_change": change, "target_reach": reach, "reward": reward}
+    total = (weights.target * (cls + offset) + weights.motion * motion + weights.heading * heading
+             + weights.speed * speed + weights.control_change * change + weights.target_reach * reach
+             + weights.reward * reward)
     if labels is not None:
-        parts["constraint"] = constraint_loss(out.constraint_logits, labels)
+        parts["constraint"] = constraint_loss(out.constraint_logits, labels, balanced_constraint)
         total = total + weights.constraint * parts["constraint"]
     if out.completion is not None:
         parts["node_completion"] = completion_loss(*out.completion)

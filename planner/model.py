@@ -11,9 +11,14 @@ Pipeline (one scene, batched):
    its attention weights are returned so that the planner can say what it attended to.
 3. Target selection (TNT): a logit and an offset (dx, dy) per candidate point; the top M targets by
    probability after distance-based suppression (NMS in target space).
-4. Motion estimation: an MLP from [scene embedding, target] to T accelerations and yaw rates,
-   squashed into the vehicle's limits and rolled out by the differentiable kinematic bicycle with its
-   smoothing filter, from the ego's current state (ego frame).
+4. Motion estimation: an MLP from [scene embedding, target, the ego's speed, acceleration and yaw
+   rate] to the coefficients of smooth acceleration and yaw-rate polynomials that start at the
+   ego's current controls (``control_basis``; or to T free values per control), squashed into the
+   vehicle's limits and rolled out by the
+   differentiable kinematic bicycle with its smoothing filter, from the ego's current state and
+   current controls (ego frame). The stop candidates of the scene (planner.stops) join the M
+   candidates, and a candidate that repeats an earlier one within ``duplicate_m`` is masked out
+   (at standstill many targets give the same standing trajectory).
 5. Reward and constraint MLPs over [scene embedding, trajectory]; c = sigmoid(.), and the selection
    probability P = c e^r / sum(c e^r) (the paper's Eq. 2).
 
@@ -31,7 +36,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from planner.kinematics import SMOOTHING_TAU_S, BicycleLimits, bound_controls, rollout
+from planner.kinematics import SMOOTHING_TAU_S, BicycleLimits, bound_controls, rollout_with_controls
 from planner.scene import DT_S, HORIZON_S
 from planner.vectorize import LENGTH, NUM_FEATURES, SPEED, SPEED_LIMIT, WIDTH, X0, X1, Y0, Y1
 
@@ -39,6 +44,9 @@ COORD_SCALE_M = 10.0
 """Network inputs carry positions in units of 10 m, so that a 60 m scene spans about +-6."""
 SPEED_SCALE_MPS = 10.0
 SIZE_SCALE_M = 5.0
+ACCEL_SCALE_MPS2 = 3.0
+LEGACY_CONFIG = {"control_basis": 0, "state_input": False, "filter_from_ego_controls": False, "duplicate_m": 0.0}
+"""What checkpoints written before these fields existed were trained with."""
 
 
 @dataclass(frozen=True)
@@ -55,17 +63,22 @@ class ModelConfig:
     node_completion: bool = False
     node_mask_fraction: float = 0.15  # VectorNet does not say; BERT's masking rate
     smoothing_tau_s: float = SMOOTHING_TAU_S
+    control_basis: int = 5  # degree of the Bernstein polynomials the controls are made of; 0: one output per step
+    state_input: bool = True  # the motion head sees the ego's speed, acceleration and yaw rate
+    filter_from_ego_controls: bool = True  # the control filter starts at the ego's current controls
+    duplicate_m: float = 0.2  # a candidate within this of an earlier one at every step is masked
     limits: BicycleLimits = field(default_factory=BicycleLimits)
 
     def __post_init__(self):
-        if self.hidden < 1 or self.subgraph_layers < 1 or self.horizon_steps < 1 or self.num_targets < 1:
+        if (self.hidden < 1 or self.subgraph_layers < 1 or self.horizon_steps < 1 or self.num_targets < 1
+                or not 0 <= self.control_basis < self.horizon_steps):
             raise ValueError(f"bad ModelConfig: {self}")
         if not 0.0 <= self.node_mask_fraction < 1.0:
             raise ValueError(f"node_mask_fraction must be in [0, 1), got {self.node_mask_fraction}")
 
     @staticmethod
     def from_dict(d: dict) -> ModelConfig:
-        d = dict(d)
+        d = {**LEGACY_CONFIG, **d}
         d["limits"] = BicycleLimits(**d.get("limits", {}))
         return ModelConfig(**d)
 
@@ -86,6 +99,8 @@ class ModelInput:
     targets: torch.Tensor  # (B, K_max, 2) ego frame, m
     target_mask: torch.Tensor  # (B, K_max) bool
     ego_speed: torch.Tensor  # (B,) m/s
+    ego_controls: torch.Tensor  # (B, 2) current acceleration (m/s^2) and yaw rate (rad/s)
+    stops: torch.Tensor  # (B, S, T, 4) stop candidates, ego frame
 
     @property
     def batch_size(self) -> int:
@@ -100,13 +115,17 @@ class ModelOutput:
     target_offsets: torch.Tensor  # (B, K, 2) m
     selected: torch.Tensor  # (B, M) long, candidate index of each chosen target
     selected_mask: torch.Tensor  # (B, M) bool, False where a scene has fewer than M candidates
-    trajectories: torch.Tensor  # (B, M, T, 4) ego frame
-    rewards: torch.Tensor  # (B, M)
-    constraint_logits: torch.Tensor  # (B, M)
-    constraints: torch.Tensor  # (B, M) in [0, 1]; 1 where the variant has no constraint head
-    probabilities: torch.Tensor  # (B, M), 0 at masked slots
+    target_points: torch.Tensor  # (B, M, 2) the chosen (refined) targets, ego frame
+    trajectories: torch.Tensor  # (B, N, T, 4) ego frame: the M motion candidates, then the S stops
+    controls: torch.Tensor  # (B, M, T, 2) acceleration and yaw rate the motion candidates apply
+    candidate_mask: torch.Tensor  # (B, N) bool: a real candidate that repeats no earlier one
+    rewards: torch.Tensor  # (B, N)
+    constraint_logits: torch.Tensor  # (B, N)
+    constraints: torch.Tensor  # (B, N) in [0, 1]; 1 where the variant has no constraint head
+    probabilities: torch.Tensor  # (B, N), 0 at masked slots
     attention: torch.Tensor  # (B, P_max) the ego's attention over the scene's polylines
     teacher_trajectory: torch.Tensor | None  # (B, T, 4) the motion for the ground-truth target
+    teacher_controls: torch.Tensor | None  # (B, T, 2)
     completion: tuple[torch.Tensor, torch.Tensor] | None  # (predicted, target) masked features
 
 
@@ -188,6 +207,28 @@ def nms_select(points: np.ndarray, scores: np.ndarray, m: int, threshold_m: floa
     return np.asarray(chosen + rest[: m - len(chosen)])
 
 
+def bernstein_basis(degree: int, steps: int) -> torch.Tensor:
+    """(degree + 1, steps) the Bernstein polynomials of ``degree`` at the control steps t = 1..T,
+    time scaled to [0, 1] from now (t = 0) to the horizon: smooth controls from few coefficients,
+    the first of which is the value at t = 0."""
+    u = torch.arange(1, steps + 1, dtype=torch.float32) / steps
+    return torch.stack([math.comb(degree, k) * u**k * (1 - u) ** (degree - k) for k in range(degree + 1)])
+
+
+def distinct_candidates(trajectories: torch.Tensor, mask: torch.Tensor, threshold_m: float) -> torch.Tensor:
+    """(B, N) ``mask`` without the candidates that stay within ``threshold_m`` of an earlier kept
+    candidate at every step (positions of trajectories (B, N, T, 4)); 0 keeps every candidate."""
+    if threshold_m <= 0:
+        return mask
+    xy = trajectories[..., :2].detach()
+    gap = torch.linalg.norm(xy[:, :, None] - xy[:, None, :], dim=-1).amax(dim=-1)  # (B, N, N)
+    close = gap < threshold_m
+    keep = mask.clone()
+    for i in range(1, xy.shape[1]):
+        keep[:, i] &= ~(close[:, i, :i] & keep[:, :i]).any(dim=1)
+    return keep
+
+
 def selection_probabilities(rewards: torch.Tensor, constraints: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """P = c e^r / sum(c e^r) over the unmasked candidates (..., N); the reward softmax where every c is 0.
 
@@ -218,7 +259,10 @@ class ConstraintPlanner(nn.Module):
         self.completion_head = mlp(h, [h], h) if config.node_completion else None
         self.target_head = mlp(h + 2, [h], 1)  # TNT: 2-layer MLPs for the logit and the offset
         self.offset_head = mlp(h + 2, [h], 2)
-        self.motion_head = mlp(h + 2, [h, h], 2 * t)
+        outputs = config.control_basis if config.control_basis else t
+        self.motion_head = mlp(h + 2 + (3 if config.state_input else 0), [h, h], 2 * outputs)
+        if config.control_basis:
+            self.register_buffer("basis", bernstein_basis(config.control_basis, t), persistent=False)
         traj_dim = 4 * t
         self.reward_head = mlp(h + traj_dim, [h, h], 1)
         self.constraint_head = mlp(h + traj_dim, [h, h], 1)
@@ -242,16 +286,34 @@ class ConstraintPlanner(nn.Module):
             completion = (pred, feats[node_mask].detach())
         return out[:, 0], attn[:, 0], completion
 
-    def motion(self, emb: torch.Tensor, targets: torch.Tensor, ego_speed: torch.Tensor) -> torch.Tensor:
-        """Trajectories (B, M, T, 4) in the ego frame towards targets (B, M, 2)."""
-        t = self.config.horizon_steps
+    def motion(self, emb: torch.Tensor, targets: torch.Tensor, inp: ModelInput) -> tuple[torch.Tensor, torch.Tensor]:
+        """Trajectories (B, M, T, 4) in the ego frame towards targets (B, M, 2), and the controls
+        (B, M, T, 2) they apply."""
+        cfg = self.config
+        t = cfg.horizon_steps
         m = targets.shape[1]
-        raw = self.motion_head(torch.cat([emb[:, None].expand(-1, m, -1), targets / COORD_SCALE_M], dim=-1))
-        accel, yaw_rate = bound_controls(raw[..., :t], raw[..., t:], limits=self.config.limits)
+        parts = [emb[:, None].expand(-1, m, -1), targets / COORD_SCALE_M]
+        if cfg.state_input:
+            state = torch.stack([inp.ego_speed / SPEED_SCALE_MPS, inp.ego_controls[:, 0] / ACCEL_SCALE_MPS2,
+                                 inp.ego_controls[:, 1]], dim=-1)
+            parts.append(state[:, None].expand(-1, m, -1))
+        raw = self.motion_head(torch.cat(parts, dim=-1))
+        k = cfg.control_basis or t
+        accel, yaw_rate = bound_controls(raw[..., :k], raw[..., k:], limits=cfg.limits)
+        if cfg.control_basis:
+            # The polynomial starts at the current controls (clipped to the limits); the squashed
+            # coefficients keep every value inside them (a Bernstein polynomial stays in the hull).
+            now = inp.ego_controls.clamp(torch.tensor([-cfg.limits.max_decel_mps2, -cfg.limits.max_yaw_rate_radps]),
+                                         torch.tensor([cfg.limits.max_accel_mps2, cfg.limits.max_yaw_rate_radps]))
+            accel = torch.cat([now[:, None, None, 0].expand(-1, m, 1), accel], dim=-1) @ self.basis
+            yaw_rate = torch.cat([now[:, None, None, 1].expand(-1, m, 1), yaw_rate], dim=-1) @ self.basis
         state0 = torch.zeros(emb.shape[0], 1, 4, dtype=emb.dtype, device=emb.device)
-        state0[:, 0, 3] = ego_speed
-        return rollout(state0, accel, yaw_rate, self.config.dt_s, limits=self.config.limits,
-                       smoothing_tau_s=self.config.smoothing_tau_s)
+        state0[:, 0, 3] = inp.ego_speed
+        initial = None
+        if cfg.filter_from_ego_controls:
+            initial = (inp.ego_controls[:, None, 0], inp.ego_controls[:, None, 1])
+        return rollout_with_controls(state0, accel, yaw_rate, cfg.dt_s, limits=cfg.limits,
+                                     smoothing_tau_s=cfg.smoothing_tau_s, initial_controls=initial)
 
     def score(self, emb: torch.Tensor, trajectories: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Rewards and constraint logits (B, M) of trajectories (B, M, T, 4)."""
@@ -296,15 +358,19 @@ class ConstraintPlanner(nn.Module):
         logits = self.target_head(tfeat).squeeze(-1).masked_fill(~inp.target_mask, float("-inf"))
         offsets = self.offset_head(tfeat) * COORD_SCALE_M
         selected, selected_mask, points = self.select_targets(inp, logits, offsets)
-        trajectories = self.motion(emb, points, inp.ego_speed)
+        motion, controls = self.motion(emb, points, inp)
+        stops = inp.stops.to(motion.dtype)
+        trajectories = torch.cat([motion, stops], dim=1)
+        real = torch.cat([selected_mask, selected_mask.new_ones(stops.shape[:2])], dim=1)
+        candidate_mask = distinct_candidates(trajectories, real, self.config.duplicate_m)
         rewards, c_logits = self.score(emb, trajectories.detach())
         if self.use_constraint:
             constraints = torch.sigmoid(c_logits)
         else:
             constraints = torch.ones_like(rewards)
-        probs = selection_probabilities(rewards, constraints, selected_mask).masked_fill(~selected_mask, 0.0)
-        teacher = None
+        probs = selection_probabilities(rewards, constraints, candidate_mask).masked_fill(~candidate_mask, 0.0)
+        teacher = teacher_controls = None
         if gt_target is not None:
-            teacher = self.motion(emb, gt_target[:, None], inp.ego_speed)[:, 0]
-        return ModelOutput(logits, offsets, selected, selected_mask, trajectories, rewards, c_logits, constraints,
-                           probs, attention, teacher, completion)
+            teacher, teacher_controls = (x[:, 0] for x in self.motion(emb, gt_target[:, None], inp))
+        return ModelOutput(logits, offsets, selected, selected_mask, points, trajectories, controls, candidate_mask,
+                           rewards, c_logits, constraints, probs, attention, teacher, teacher_controls, completion)

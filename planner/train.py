@@ -15,7 +15,7 @@ from __future__ import annotations
 import csv
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -24,7 +24,13 @@ import torch
 
 from planner.checkpoint import load_checkpoint, planner_payload, save_checkpoint
 from planner.dataset import Batch, DataConfig, PlannerDataset, build_dataset
-from planner.labels import LabelKinds, Violations, constraint_labels
+from planner.labels import (
+    LABEL_SCHEMES,
+    STUCK_DISTANCE_M,
+    LabelKinds,
+    Violations,
+    constraint_labels,
+)
 from planner.losses import LossWeights, positive_target, total_loss
 from planner.model import ConstraintPlanner, ModelConfig, ModelInput, ModelOutput
 from planner.variants import DEFAULT_VARIANT, label_kinds, uses_constraint
@@ -59,6 +65,9 @@ class TrainConfig:
     loss: LossWeights = field(default_factory=LossWeights)
     data: DataConfig = field(default_factory=DataConfig)
     ego_history_dropout: float = 0.0  # share of training scenes whose ego history is dropped (ChauffeurNet)
+    labels: str = "all"  # planner.labels.LABEL_SCHEMES: "all" (issue 10) or "paper"
+    oversample: bool = True  # rare manoeuvres drawn more often (sample_weights)
+    closed_loop_every_epochs: int = 2  # with a closed-loop validator: how often it runs
     cache_dir: str | None = None  # vectorised samples; None: <out_dir>/samples
     resume: str | None = None  # a checkpoint (last.pt) to continue from
     progress: bool = True
@@ -66,28 +75,51 @@ class TrainConfig:
     def __post_init__(self):
         label_kinds(self.variant)
         if (self.epochs < 1 or self.batch_size < 1 or self.threads < 1 or not self.learning_rate > 0
-                or self.lr_decay_every_epochs < 1 or not 0.0 <= self.ego_history_dropout < 1.0):
+                or self.lr_decay_every_epochs < 1 or not 0.0 <= self.ego_history_dropout < 1.0
+                or self.labels not in LABEL_SCHEMES or self.closed_loop_every_epochs < 1):
             raise ValueError(f"bad TrainConfig: {self}")
 
 
 # ------------------------------------------------------------------------------------- labels
 
-def label_batch(out: ModelOutput, batch: Batch, kinds: LabelKinds) -> tuple[torch.Tensor, list[Violations]]:
-    """Constraint labels (B, M) of the selected candidates (-1 at padded slots) and each scene's
-    violations, computed on the map-frame candidates against the logged futures."""
+def label_batch(out: ModelOutput, batch: Batch, kinds: LabelKinds,
+                scheme: str = "all") -> tuple[torch.Tensor, list[Violations]]:
+    """Constraint labels (B, N) of the candidates (-1 at masked slots) and each scene's violations
+    (over its unmasked candidates, in order), computed on the map-frame candidates against the
+    logged futures."""
     traj = out.trajectories.detach().cpu().numpy()
     gt = batch.gt.numpy()
-    counts = out.selected_mask.sum(dim=1).tolist()
-    labels = np.full(out.selected_mask.shape, -1, dtype=np.int64)
+    keep = out.candidate_mask.cpu().numpy()
+    labels = np.full(keep.shape, -1, dtype=np.int64)
     found = []
-    for b, n in enumerate(counts):
+    for b in range(len(keep)):
+        idx = np.flatnonzero(keep[b])
         pose = batch.ego_pose[b]
         area = load_roadmap(batch.net_paths[b]).drivable_area
-        v = constraint_labels(states_to_map_frame(traj[b, :n], pose), states_to_map_frame(gt[b], pose), pose[:2],
-                              batch.ego_size[b], batch.agent_boxes[b], area, kinds)
-        labels[b, :n] = v.labels
+        v = constraint_labels(states_to_map_frame(traj[b, idx], pose), states_to_map_frame(gt[b], pose), pose[:2],
+                              batch.ego_size[b], batch.agent_boxes[b], area, kinds, scheme)
+        labels[b, idx] = v.labels
         found.append(v)
     return torch.from_numpy(labels), found
+
+
+DEPARTURE_SPEED_MPS = 0.5
+TURN_RAD = 0.35
+DEPARTURE_WEIGHT = 4.0
+TURN_WEIGHT = 2.0
+"""Departures from standstill were 3 % of the training samples and turns few; drawn this many times
+as often, they weigh in training as a planner needs them in closed loop."""
+
+
+def sample_weights(ds: PlannerDataset) -> np.ndarray:
+    """(n,) how often each sample is drawn: a departure (the ego below ``DEPARTURE_SPEED_MPS`` and its
+    log moving at least 1 m) ``DEPARTURE_WEIGHT``, a turn (heading change over the horizon above
+    ``TURN_RAD``) ``TURN_WEIGHT``, the rest 1."""
+    gt = ds.a["gt"]
+    moved = np.linalg.norm(gt[:, -1, :2], axis=-1)
+    departure = (ds.a["ego_speed"] < DEPARTURE_SPEED_MPS) & (moved >= STUCK_DISTANCE_M)
+    turn = np.abs(gt[:, -1, 2]) > TURN_RAD
+    return np.where(departure, DEPARTURE_WEIGHT, np.where(turn, TURN_WEIGHT, 1.0))
 
 
 def drop_ego_history(inp: ModelInput, rate: float, generator: torch.Generator) -> ModelInput:
@@ -110,15 +142,16 @@ def drop_ego_history(inp: ModelInput, rate: float, generator: torch.Generator) -
 
 
 def train_step(model: ConstraintPlanner, opt: torch.optim.Optimizer, batch: Batch, kinds: LabelKinds,
-               weights: LossWeights, mask_generator: torch.Generator, ego_history_dropout: float = 0.0) -> dict[str, float]:
+               weights: LossWeights, mask_generator: torch.Generator, ego_history_dropout: float = 0.0,
+               scheme: str = "all") -> dict[str, float]:
     """One step of Algorithm 1: forward, label the generated candidates, one optimiser step.
     Returns the loss and each of its terms."""
     model.train()
     inputs = drop_ego_history(batch.inputs, ego_history_dropout, mask_generator)
     batch = replace(batch, inputs=inputs)
     out = model(batch.inputs, gt_target=batch.gt[:, -1, :2], node_mask=model.node_mask(batch.inputs, mask_generator))
-    labels = label_batch(out, batch, kinds)[0] if model.use_constraint else None
-    loss, parts = total_loss(out, batch.inputs, batch.gt, labels, weights)
+    labels = label_batch(out, batch, kinds, scheme)[0] if model.use_constraint else None
+    loss, parts = total_loss(out, batch.inputs, batch.gt, labels, weights, balanced_constraint=scheme == "all")
     opt.zero_grad(set_to_none=True)
     loss.backward()
     opt.step()
@@ -145,10 +178,11 @@ def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
     return float((ranks[labels == 1].sum() - pos * (pos + 1) / 2.0) / (pos * neg))
 
 
-def evaluate(model: ConstraintPlanner, ds: PlannerDataset, kinds: LabelKinds) -> dict[str, float]:
-    """Validation metrics: ADE/FDE of the selected trajectory, minADE/minFDE over the M candidates,
-    target hit rates, the selected trajectory's violation rate, constraint AUROC and accuracy on the
-    labelled candidates, and the validation score."""
+def evaluate(model: ConstraintPlanner, ds: PlannerDataset, kinds: LabelKinds, scheme: str = "all") -> dict[str, float]:
+    """Validation metrics: ADE/FDE of the selected trajectory, minADE/minFDE over the candidates,
+    target hit rates, how often argmax r is the candidate nearest the log, the motion candidates'
+    endpoint-to-target gap, the selected trajectory's violation rate, constraint AUROC and accuracy
+    on the labelled candidates, and the validation score."""
     model.eval()
     sums: dict[str, float] = {}
     c_all, y_all = [], []
@@ -157,17 +191,23 @@ def evaluate(model: ConstraintPlanner, ds: PlannerDataset, kinds: LabelKinds) ->
         for lo in range(0, len(ds), VALIDATION_BATCH):
             batch = ds.batch(range(lo, min(lo + VALIDATION_BATCH, len(ds))))
             out = model(batch.inputs)
-            labels, viol = label_batch(out, batch, kinds)
+            labels, viol = label_batch(out, batch, kinds, scheme)
             gt = batch.gt[..., :2]
-            err = torch.linalg.norm(out.trajectories[..., :2] - gt[:, None], dim=-1)  # (B, M, T)
-            ade = err.mean(-1).masked_fill(~out.selected_mask, float("inf"))
-            fde = err[..., -1].masked_fill(~out.selected_mask, float("inf"))
+            keep = out.candidate_mask
+            err = torch.linalg.norm(out.trajectories[..., :2] - gt[:, None], dim=-1)  # (B, N, T)
+            ade = err.mean(-1).masked_fill(~keep, float("inf"))
+            fde = err[..., -1].masked_fill(~keep, float("inf"))
             chosen = out.probabilities.argmax(dim=1)
+            reward_top = out.rewards.masked_fill(~keep, -math.inf).argmax(dim=1)
             rows = torch.arange(len(chosen))
             sel_targets = torch.gather(batch.inputs.targets + out.target_offsets, 1,
                                        out.selected[..., None].expand(-1, -1, 2))
             tdist = torch.linalg.norm(sel_targets - gt[:, -1][:, None], dim=-1).masked_fill(~out.selected_mask, math.inf)
-            violated = np.array([v.any[c] for v, c in zip(viol, chosen.tolist(), strict=True)])
+            m = out.controls.shape[1]
+            reach = torch.linalg.norm(out.trajectories[:, :m, -1, :2] - out.target_points, dim=-1)
+            # Position of the chosen candidate among the scene's unmasked ones (the violations' order).
+            rank = (keep.cumsum(dim=1) - 1)[rows, chosen].tolist()
+            violated = np.array([v.any[r] for v, r in zip(viol, rank, strict=True)])
             pos = positive_target(batch.inputs.targets, batch.inputs.target_mask, gt[:, -1])
             part = {
                 "ade_m": ade[rows, chosen].sum(), "fde_m": fde[rows, chosen].sum(),
@@ -175,14 +215,16 @@ def evaluate(model: ConstraintPlanner, ds: PlannerDataset, kinds: LabelKinds) ->
                 "target_hit_top1": (tdist[:, 0] <= TARGET_HIT_M).float().sum(),
                 "target_hit_m": (tdist.min(dim=1).values <= TARGET_HIT_M).float().sum(),
                 "target_candidate_top1": (out.target_logits.argmax(dim=1) == pos).float().sum(),
+                "reward_top_is_nearest": (reward_top == ade.argmin(dim=1)).float().sum(),
+                "endpoint_target_gap_m": ((reach * out.selected_mask).sum(1) / out.selected_mask.sum(1).clamp(min=1)).sum(),
                 "selected_violation_rate": float(violated.sum()),
             }
             for k, v in part.items():
                 sums[k] = sums.get(k, 0.0) + float(v)
             n += len(chosen)
-            keep = labels >= 0
-            c_all.append(out.constraints[keep].numpy())
-            y_all.append(labels[keep].numpy())
+            labelled = labels >= 0
+            c_all.append(out.constraints[labelled].numpy())
+            y_all.append(labels[labelled].numpy())
     metrics = {k: v / max(n, 1) for k, v in sums.items()}
     c = np.concatenate(c_all) if c_all else np.zeros(0)
     y = np.concatenate(y_all) if y_all else np.zeros(0)
@@ -200,10 +242,10 @@ class _Logs:
 
     def __init__(self, out_dir: Path, resume: bool):
         self.csv_path = out_dir / "metrics.csv"
-        self.fields: list[str] | None = None
+        self.rows: list[dict] = []
         if resume and self.csv_path.is_file():
             with open(self.csv_path, newline="") as f:
-                self.fields = next(csv.reader(f), None)
+                self.rows = list(csv.DictReader(f))
         elif self.csv_path.exists():
             self.csv_path.unlink()
         try:  # torch's writer needs the optional `tensorboard` package
@@ -215,12 +257,13 @@ class _Logs:
 
     def write(self, epoch: int, row: dict[str, float]) -> None:
         row = {"epoch": epoch, **row}
-        if self.fields is None:
-            self.fields = list(row)
-            with open(self.csv_path, "w", newline="") as f:
-                csv.writer(f).writerow(self.fields)
-        with open(self.csv_path, "a", newline="") as f:
-            csv.writer(f).writerow([row.get(k, "") for k in self.fields])
+        self.rows.append(row)
+        # Rewritten whole: the closed-loop columns appear only on the epochs that drive.
+        fields = list(dict.fromkeys(k for r in self.rows for k in r))
+        with open(self.csv_path, "w", newline="") as f:
+            writer = csv.DictWriter(f, fields, restval="")
+            writer.writeheader()
+            writer.writerows(self.rows)
         if self.tb is not None:
             for k, v in row.items():
                 if k != "epoch" and isinstance(v, float) and math.isfinite(v):
@@ -232,10 +275,21 @@ class _Logs:
             self.tb.close()
 
 
+ClosedLoopValidator = Callable[[Path], dict[str, float]]
+"""Runs closed-loop episodes with a checkpoint and returns their figures, ``score`` (higher is better)
+among them. The evaluation layer provides it (planner does not import the bridge)."""
+
+
 def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
-          val_data: Sequence[tuple[Recording, Scenario]] = ()) -> Path:
+          val_data: Sequence[tuple[Recording, Scenario]] = (),
+          closed_loop: ClosedLoopValidator | None = None) -> Path:
     """Train ``config.variant`` on the scenarios of ``train_data``, validate on ``val_data`` (on the
-    training samples when empty) and return the path of the best checkpoint."""
+    training samples when empty) and return the path of the best checkpoint.
+
+    ``best_open_loop.pt`` is the best epoch by the open-loop validation score. With ``closed_loop``,
+    every ``closed_loop_every_epochs`` epochs (and after the last) the epoch's checkpoint also
+    drives, and ``best.pt`` is the best by closed-loop score: open-loop losses did not tell which
+    checkpoints drive (issue 10). Without it, ``best.pt`` is the open-loop best."""
     from tqdm import tqdm
 
     out_dir = Path(config.out_dir)
@@ -254,7 +308,7 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
         kinds = label_kinds(config.variant)
         model = ConstraintPlanner(config.model, use_constraint=uses_constraint(config.variant))
         opt = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
-        start_epoch, best_score = 0, math.inf
+        start_epoch, best_score, best_closed = 0, math.inf, -math.inf
         if config.resume:
             ck = load_checkpoint(config.resume)
             if ck["data_hash"] != train_ds.hash or ck["variant"] != config.variant:
@@ -263,37 +317,52 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
             model.load_state_dict(ck["model_state"])
             opt.load_state_dict(ck["optimizer_state"])
             start_epoch, best_score = int(ck["epoch"]) + 1, float(ck["best_score"])
+            best_closed = float(ck.get("best_closed_loop_score", -math.inf))
         logs = _Logs(out_dir, resume=bool(config.resume))
-        best_path = out_dir / "best.pt"
+        best_path, open_path = out_dir / "best.pt", out_dir / "best_open_loop.pt"
         n = len(train_ds)
+        weights = torch.from_numpy(sample_weights(train_ds) if config.oversample else np.ones(n))
         for epoch in range(start_epoch, config.epochs):
             lr = config.learning_rate * config.lr_decay ** (epoch // config.lr_decay_every_epochs)
             for group in opt.param_groups:
                 group["lr"] = lr
             # Order and masks depend only on (seed, epoch): a resumed run repeats them exactly.
-            order = torch.randperm(n, generator=torch.Generator().manual_seed(config.seed * 100_003 + epoch))
+            order = torch.multinomial(weights, n, replacement=config.oversample,
+                                      generator=torch.Generator().manual_seed(config.seed * 100_003 + epoch))
             mask_gen = torch.Generator().manual_seed(config.seed * 100_019 + epoch)
             sums: dict[str, float] = {}
             batches = range(0, n, config.batch_size)
             t0 = time.perf_counter()
             for lo in tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", disable=not config.progress, leave=False):
                 batch = train_ds.batch(order[lo: lo + config.batch_size].tolist())
-                for k, v in train_step(model, opt, batch, kinds, config.loss, mask_gen, config.ego_history_dropout).items():
+                for k, v in train_step(model, opt, batch, kinds, config.loss, mask_gen, config.ego_history_dropout,
+                                       config.labels).items():
                     sums[k] = sums.get(k, 0.0) + v * len(batch.ego_pose)
             row = {f"train_{k}": v / n for k, v in sums.items()}
             row["train_samples_per_s"] = n / max(time.perf_counter() - t0, 1e-9)
             row["lr"] = lr
-            metrics = evaluate(model, val_ds, kinds)
+            metrics = evaluate(model, val_ds, kinds, config.labels)
             row.update({f"val_{k}": v for k, v in metrics.items()})
-            logs.write(epoch, row)
             improved = metrics["score"] < best_score
             best_score = min(best_score, metrics["score"])
             state = planner_payload(model, config.variant, config.data, train_config=asdict(config),
                                     data_hash=train_ds.hash, optimizer_state=opt.state_dict(), epoch=epoch,
-                                    metrics=row, best_score=best_score)
+                                    metrics=row, best_score=best_score, best_closed_loop_score=best_closed)
             save_checkpoint(out_dir / "last.pt", state)
             if improved:
-                save_checkpoint(best_path, state)
+                save_checkpoint(open_path, state)
+                if closed_loop is None:
+                    save_checkpoint(best_path, state)
+            drives = (epoch + 1) % config.closed_loop_every_epochs == 0 or epoch + 1 == config.epochs
+            if closed_loop is not None and drives:
+                figures = closed_loop(out_dir / "last.pt")
+                row.update({f"closed_loop_{k}": float(v) for k, v in figures.items()})
+                if figures["score"] > best_closed:
+                    best_closed = float(figures["score"])
+                    state = {**state, "metrics": row, "best_closed_loop_score": best_closed}
+                    save_checkpoint(best_path, state)
+                    save_checkpoint(out_dir / "last.pt", state)
+            logs.write(epoch, row)
         return best_path
     finally:
         if logs is not None:
@@ -302,7 +371,8 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
         torch.use_deterministic_algorithms(previous_deterministic)
 
 
-def train_from_cli(variant: str, seed: int, data: str, epochs: int, out_dir: str | Path, **overrides) -> Path:
+def train_from_cli(variant: str, seed: int, data: str, epochs: int, out_dir: str | Path,
+                   closed_loop: ClosedLoopValidator | None = None, **overrides) -> Path:
     """``conplan train``: train on the train split of the comma-separated ``data`` families of the
     scenario cache and validate on their val split. ``overrides`` set other TrainConfig fields, and
     ``scenario_cache`` the cache to read scenarios from."""
@@ -320,4 +390,4 @@ def train_from_cli(variant: str, seed: int, data: str, epochs: int, out_dir: str
         except DataError:  # a family without a val split validates on nothing of its own
             continue
     config = TrainConfig(out_dir=str(out_dir), variant=variant, seed=seed, epochs=epochs, **overrides)
-    return train(config, train_pairs, val_pairs)
+    return train(config, train_pairs, val_pairs, closed_loop)

@@ -24,8 +24,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planner.kinematics import DEFAULT_LIMITS
+from planner.kinematics import DEFAULT_LIMITS, BicycleLimits
 from planner.scene import DT_S, HISTORY_S, HORIZON_S, SCENE_RADIUS_M, Scene
+from planner.stops import STOP_DECELS_MPS2, stop_candidates
+from sumo_scenarios.geometry import wrap_angle
 from sumo_scenarios.log import KINDS
 from sumo_scenarios.roadmap import Lane, RoadMap
 from sumo_scenarios.route import Polyline
@@ -54,6 +56,9 @@ from projection error) is representable."""
 TARGET_MARGIN_M = 5.0
 BRANCH_LENGTH_M = 120.0
 """How far candidates follow a lane that branches off the route: beyond the reach at 30 m/s."""
+CONTROL_WINDOW_STEPS = 2
+"""The ego's current acceleration and yaw rate are differences over its last 2 steps (0.2 s): one
+step of a recorded track is noisy, more lags behind a change."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +76,7 @@ class VectorizeConfig:
     target_margin_m: float = TARGET_MARGIN_M
     target_accel_mps2: float = DEFAULT_LIMITS.max_accel_mps2
     branch_length_m: float = BRANCH_LENGTH_M
+    stop_decels_mps2: tuple[float, ...] = STOP_DECELS_MPS2  # planner.stops; () adds no stop candidates
 
     def __post_init__(self):
         if self.history_steps < 1 or self.max_segment_vectors < 1 or self.max_map_polylines < 0:
@@ -78,6 +84,13 @@ class VectorizeConfig:
         for name in ("horizon_s", "map_radius_m", "vector_spacing_m", "target_spacing_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"VectorizeConfig.{name} must be positive, got {getattr(self, name)}")
+        object.__setattr__(self, "stop_decels_mps2", tuple(float(a) for a in self.stop_decels_mps2))
+        if not all(a > 0 for a in self.stop_decels_mps2):
+            raise ValueError(f"VectorizeConfig.stop_decels_mps2 must be positive, got {self.stop_decels_mps2}")
+
+    @property
+    def horizon_steps(self) -> int:
+        return int(round(self.horizon_s / DT_S))
 
     def reach_m(self, speed_mps: float) -> float:
         """How far ahead a target can lie: v T + a T^2 / 2 + margin."""
@@ -96,6 +109,10 @@ class SceneVectors:
     targets: np.ndarray = field(repr=False)  # (K, 2) float32 target candidates, ego frame
     ego_pose: np.ndarray = field(repr=False)  # (3,) float64
     ego_speed_mps: float
+    ego_accel_mps2: float = 0.0  # the ego's current controls, from its history (current_controls)
+    ego_yaw_rate_radps: float = 0.0
+    stops: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 4), np.float32), repr=False)
+    # (S, T, 4) float32 stop candidates (planner.stops), ego frame
 
     @property
     def num_polylines(self) -> int:
@@ -123,11 +140,33 @@ def states_to_map_frame(states: np.ndarray, pose: np.ndarray) -> np.ndarray:
 
 
 def states_to_ego_frame(states: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """States (..., 4) from the map frame into the frame of ``pose``."""
+    """States (..., 4) from the map frame into the frame of ``pose``, headings wrapped to [-pi, pi)."""
     out = np.array(states, dtype=float, copy=True)
     out[..., :2] = to_ego_frame(out[..., :2], pose)
-    out[..., 2] = out[..., 2] - pose[2]
+    out[..., 2] = wrap_angle(out[..., 2] - pose[2])
     return out
+
+
+def trajectory_to_ego_frame(states: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """A trajectory (T, 4) in the frame of ``pose``: its first heading wrapped to [-pi, pi) and the
+    rest continuous from it, as the bicycle rollout produces them (a map heading jumps by 2 pi where
+    it crosses +-pi, which a heading loss would read as a full turn)."""
+    out = states_to_ego_frame(states, pose)
+    out[..., 2] = np.unwrap(out[..., 2], axis=-1)
+    return out
+
+
+def current_controls(states: np.ndarray, valid: np.ndarray, dt_s: float,
+                     limits: BicycleLimits = DEFAULT_LIMITS) -> tuple[float, float]:
+    """The acceleration (m/s^2) and yaw rate (rad/s) a history (H, 4) ends with: differences over
+    its last ``CONTROL_WINDOW_STEPS`` valid steps, clipped to the vehicle's limits; 0 without them."""
+    k = CONTROL_WINDOW_STEPS
+    if len(states) <= k or not valid[-k - 1:].all():
+        return 0.0, 0.0
+    accel = (states[-1, 3] - states[-k - 1, 3]) / (k * dt_s)
+    yaw_rate = float(wrap_angle(states[-1, 2] - states[-k - 1, 2])) / (k * dt_s)
+    return (float(np.clip(accel, -limits.max_decel_mps2, limits.max_accel_mps2)),
+            float(np.clip(yaw_rate, -limits.max_yaw_rate_radps, limits.max_yaw_rate_radps)))
 
 
 # ------------------------------------------------------------------------------ static map part
@@ -377,6 +416,10 @@ def vectorize(scene: Scene, config: VectorizeConfig = VectorizeConfig()) -> Scen
     ids = (scene.ego_id, *ag.ids, *feats.ids[sel].tolist())
     types = np.concatenate([np.full(n_agents, AGENT), feats.types[sel]]).astype(np.int64)
     targets = to_ego_frame(target_candidates(scene, config), pose)
+    accel, yaw_rate = current_controls(scene.ego_states, scene.ego_valid, scene.dt_s)
+    steps = config.horizon_steps
+    stops = (stop_candidates(scene, steps, config.stop_decels_mps2) if config.stop_decels_mps2
+             else np.zeros((0, steps, 4)))
     return SceneVectors(
         vectors=vectors.astype(np.float32),
         polyline=np.concatenate([agent_idx, map_idx]).astype(np.int64),
@@ -385,4 +428,7 @@ def vectorize(scene: Scene, config: VectorizeConfig = VectorizeConfig()) -> Scen
         targets=targets.astype(np.float32),
         ego_pose=pose,
         ego_speed_mps=float(scene.ego_now[3]),
+        ego_accel_mps2=accel,
+        ego_yaw_rate_radps=yaw_rate,
+        stops=trajectory_to_ego_frame(stops, pose).astype(np.float32),
     )

@@ -204,12 +204,14 @@ def follow_paths(
     steps: int,
     dt_s: float,
     limits: BicycleLimits = DEFAULT_LIMITS,
+    stop_s_m: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Closed-loop rollouts of N proposals from one ego state (4,).
 
     Proposal n blends from the ego's lateral offset into the centre line shifted by ``offsets_m[n]``
     at ``speed_fractions[n]`` of the desired speed, behind the agents whose lateral extent overlaps
-    its corridor ``offset +- corridor_half_width`` and whose centre is ahead of the ego's now.
+    its corridor ``offset +- corridor_half_width`` and whose centre is ahead of the ego's now, and,
+    where ``stop_s_m[n]`` is finite, behind a standing obstacle whose rear is at that arc length.
     Returns the states (N, T, 4) and the ego's arc length along the route (N, T + 1), from now to
     the last step.
     """
@@ -242,8 +244,12 @@ def follow_paths(
         yaw_rate = v * (kappa + 4.0 * (approach - wrap_angle(state[:, 2] - ref_heading)) / dist)
         # IDM behind every followed agent, each at constant speed along the path.
         gap = rear + leader_speed * (k * dt_s) - (s[:, None] + ego_length_m / 2.0)
-        interaction = np.where(followed, idm_interaction(v[:, None], gap, leader_speed), 0.0)
-        accel = idm_accel(v, desired, interaction.max(axis=1, initial=0.0))
+        interaction = np.where(followed, idm_interaction(v[:, None], gap, leader_speed), 0.0).max(axis=1, initial=0.0)
+        if stop_s_m is not None:
+            stop = np.isfinite(stop_s_m)
+            stop_gap = np.where(stop, stop_s_m - (s + ego_length_m / 2.0), 1.0)
+            interaction = np.maximum(interaction, np.where(stop, idm_interaction(v, stop_gap, 0.0), 0.0))
+        accel = idm_accel(v, desired, interaction)
         state = step_np(state, accel, yaw_rate, dt_s, limits)
         s, d = window.project(state[:, :2], s, TRACKING_RADIUS_M + limits.max_speed_mps * dt_s)
         states.append(state)

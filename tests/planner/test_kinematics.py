@@ -9,6 +9,7 @@ from planner.kinematics import (
     bound_controls,
     rollout,
     rollout_np,
+    rollout_with_controls,
     smooth_controls,
     step_np,
 )
@@ -104,6 +105,29 @@ def test_smoothing_matches_its_recurrence():
         prev = prev + alpha * (value - prev)
         ref.append(prev)
     np.testing.assert_allclose(smooth_controls(torch.from_numpy(u), DT, 0.2).numpy(), ref)
+
+
+def test_smoothing_started_at_the_current_control_follows_the_recurrence_from_it():
+    u = torch.tensor([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]], dtype=torch.float64)
+    initial = torch.tensor([0.0, 2.0], dtype=torch.float64)
+    alpha = 1.0 - math.exp(-DT / 0.1)
+    got = smooth_controls(u, DT, 0.1, initial)
+    for row in range(2):
+        prev = float(initial[row])
+        for k in range(3):
+            prev += alpha * (float(u[row, k]) - prev)
+            assert got[row, k].item() == pytest.approx(prev)
+
+
+def test_rollout_reports_the_controls_it_applied():
+    state0 = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=torch.float64)
+    accel = torch.full((5,), -3.0, dtype=torch.float64)
+    states, applied = rollout_with_controls(state0, accel, torch.full((5,), 0.1, dtype=torch.float64), DT,
+                                            smoothing_tau_s=0.0)
+    # 1 m/s braked at 3 m/s^2 stops within the fourth step: the applied deceleration then ends.
+    np.testing.assert_allclose(applied[:, 0].numpy(), [-3.0, -3.0, -3.0, -1.0, 0.0], atol=1e-12)
+    torch.testing.assert_close(states, rollout(state0, accel, torch.full((5,), 0.1, dtype=torch.float64), DT,
+                                               smoothing_tau_s=0.0))
 
 
 def test_gradients_flow_to_controls():

@@ -1,6 +1,6 @@
 import numpy as np
 
-from planner.labels import BEST, UNLABELLED, VIOLATING, LabelKinds, constraint_labels
+from planner.labels import BEST, SAFE, UNLABELLED, VIOLATING, LabelKinds, constraint_labels
 from planner.variants import VARIANTS, label_kinds, uses_constraint
 from tests.planner.scenes import EGO_SIZE, straight_roadmap
 
@@ -85,3 +85,13 @@ def test_absent_agents_never_collide():
     agents[:, :] = np.nan
     v = label([straight(12.0)], straight(12.0), agents)
     assert not v.collision.any()
+
+
+def test_the_all_scheme_labels_every_safe_candidate_one():
+    expert = straight(5.0)
+    cands = [straight(12.0), straight(5.2), straight(3.0)]
+    v = constraint_labels(np.asarray(cands), expert, START, EGO_SIZE, parked_car(50.0), AREA, ALL_KINDS, "all")
+    assert v.labels.tolist() == [VIOLATING, SAFE, SAFE]
+    baseline = constraint_labels(np.asarray(cands), expert, START, EGO_SIZE, parked_car(50.0), AREA,
+                                 label_kinds("baseline"), "all")
+    assert (baseline.labels == UNLABELLED).all()

@@ -8,7 +8,10 @@ from planner.learned import LearnedPlanner
 from planner.model import ConstraintPlanner, ModelConfig
 from planner.plan import Plan
 from planner.scene import build_scene, history_from_log
+from planner.stops import STOP_DECELS_MPS2
 from tests.planner.scenes import make_scene, straight_roadmap
+
+STOPS = len(STOP_DECELS_MPS2) + 1  # planner.stops: behind the first agent, then one per deceleration
 
 
 def checkpoint(tmp_path, variant: str):
@@ -25,7 +28,7 @@ def test_learned_planner_returns_a_valid_plan(tmp_path):
     plan = planner.plan(scene)
     assert isinstance(plan, Plan)
     n = len(plan.candidates)
-    assert 0 < n <= 50 and plan.candidates.shape == (n, 30, 4)
+    assert 0 < n <= 50 + STOPS and plan.candidates.shape == (n, 30, 4)
     assert plan.probabilities.sum() == pytest.approx(1.0)
     assert ((plan.constraints >= 0) & (plan.constraints <= 1)).all()
     assert plan.chosen == int(np.argmax(plan.probabilities))
@@ -55,7 +58,7 @@ def test_learned_planner_on_the_tiny_recording(tmp_path, tiny_recording):
     scene = build_scene(history_from_log(tiny_recording.log, t, 11), time_s=t, scenario=sc,
                         roadmap=tiny_recording.roadmap)
     plan = planner.plan(scene)
-    assert 0 < len(plan.candidates) <= 50 and plan.probabilities.sum() == pytest.approx(1.0)
+    assert 0 < len(plan.candidates) <= 50 + STOPS and plan.probabilities.sum() == pytest.approx(1.0)
     assert any(i.startswith("centre:") for i in plan.attention_ids)
 
 
@@ -63,6 +66,8 @@ def test_the_candidate_count_can_be_lowered_at_inference(tmp_path):
     path = checkpoint(tmp_path, "collision")
     scene = make_scene(straight_roadmap(), ego=(20.0, -1.6, 0.0, 8.0))
     full, few = LearnedPlanner(path).plan(scene), LearnedPlanner(path, num_targets=5).plan(scene)
-    assert len(few.candidates) == 5 < len(full.candidates)
-    # The same network: the five are the full planner's first five (targets ranked by score).
-    np.testing.assert_allclose(few.candidates, full.candidates[:5], atol=1e-5)
+    assert len(few.candidates) <= 5 + STOPS < len(full.candidates)
+    # The same network: the first candidates are the full planner's first (targets ranked by score),
+    # and the stop candidates close both lists.
+    np.testing.assert_allclose(few.candidates[:2], full.candidates[:2], atol=1e-5)
+    np.testing.assert_allclose(few.candidates[-2:], full.candidates[-2:], atol=1e-5)

@@ -3,7 +3,15 @@ import math
 import pytest
 import torch
 
-from planner.losses import constraint_loss, reward_loss, target_loss, trajectory_distance
+from planner.losses import (
+    constraint_loss,
+    control_change_loss,
+    heading_loss,
+    reward_loss,
+    target_loss,
+    target_reach_loss,
+    trajectory_distance,
+)
 
 
 def logit(p):
@@ -60,3 +68,34 @@ def test_trajectory_distance_is_squared_l2_over_the_whole_trajectory():
     traj = torch.zeros(1, 2, 3, 4)
     traj[0, 1, :, 1] = 2.0
     assert trajectory_distance(traj, gt).tolist() == [[0.0, 12.0]]
+
+
+def test_balanced_constraint_loss_weighs_both_classes_half():
+    c = torch.tensor([[0.9, 0.8, 0.6, 0.3]])
+    labels = torch.tensor([[1, 1, 1, 0]])
+    pos = -(math.log(0.9) + math.log(0.8) + math.log(0.6)) / 3
+    neg = -math.log(0.7)
+    assert constraint_loss(torch.logit(c), labels, balanced=True).item() == pytest.approx(0.5 * (pos + neg), rel=1e-6)
+    only_safe = torch.tensor([[1, 1, -1, -1]])
+    by_hand = -(math.log(0.9) + math.log(0.8)) / 2
+    assert constraint_loss(torch.logit(c), only_safe, balanced=True).item() == pytest.approx(by_hand, rel=1e-6)
+
+
+def test_heading_loss_wraps_and_control_change_starts_from_the_current_controls():
+    gt = torch.zeros(1, 2, 4)
+    teacher = torch.zeros(1, 2, 4)
+    teacher[..., 2] = 2 * math.pi  # a full turn is no heading error
+    assert heading_loss(teacher, gt).item() == pytest.approx(0.0, abs=1e-6)
+    controls = torch.tensor([[[[1.0, 0.0], [1.0, 0.1]]]])  # (B=1, M=1, T=2, 2)
+    current = torch.tensor([[0.0, 0.0]])
+    # Changes: accel 1 then 0; yaw rate 0 then 0.1 (x10 = 1): mean over the two steps of 1 and 1.
+    assert control_change_loss(controls, current).item() == pytest.approx(1.0, rel=1e-6)
+
+
+def test_target_reach_is_the_endpoint_huber_over_the_valid_candidates():
+    traj = torch.zeros(1, 2, 3, 4)
+    traj[0, 0, -1, :2] = torch.tensor([10.0, 0.0])
+    traj[0, 1, -1, :2] = torch.tensor([0.0, 0.0])
+    targets = torch.tensor([[[10.5, 0.0], [50.0, 50.0]]])
+    mask = torch.tensor([[True, False]])
+    assert target_reach_loss(traj, targets, mask).item() == pytest.approx(0.5 * 0.5 ** 2, rel=1e-6)

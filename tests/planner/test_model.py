@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -5,7 +7,14 @@ import torch
 from planner.dataset import collate_inputs
 from planner.labels import LabelKinds, constraint_labels
 from planner.losses import LossWeights, total_loss
-from planner.model import ConstraintPlanner, ModelConfig, nms_select, selection_probabilities
+from planner.model import (
+    ConstraintPlanner,
+    ModelConfig,
+    bernstein_basis,
+    distinct_candidates,
+    nms_select,
+    selection_probabilities,
+)
 from planner.plan import selection_probabilities as selection_probabilities_np
 from planner.vectorize import states_to_ego_frame, states_to_map_frame, vectorize
 from tests.planner.scenes import EGO_SIZE, make_scene, straight_roadmap
@@ -38,16 +47,17 @@ def test_gradients_reach_every_parameter_with_node_completion(scenes):
     assert node_mask.any() and not node_mask[inp.polyline_slot % inp.polyline_mask.shape[1] == 0].any()
     out = model(inp, gt_target=gt[:, -1, :2], node_mask=node_mask)
     # Labels from the real labelling code, on the map-frame candidates.
-    labels = torch.full(out.selected_mask.shape, -1)
+    labels = torch.full(out.candidate_mask.shape, -1)
     for b, (sv, sc) in enumerate(zip(svs, scenes, strict=True)):
-        n = int(out.selected_mask[b].sum())
-        cand = states_to_map_frame(out.trajectories[b, :n].detach().numpy(), sv.ego_pose)
+        idx = torch.nonzero(out.candidate_mask[b]).flatten()
+        cand = states_to_map_frame(out.trajectories[b, idx].detach().numpy(), sv.ego_pose)
         v = constraint_labels(cand, states_to_map_frame(gt[b].numpy(), sv.ego_pose), sv.ego_pose[:2], EGO_SIZE,
-                              np.zeros((0, 30, 5)), sc.roadmap.drivable_area, LabelKinds())
-        labels[b, :n] = torch.from_numpy(v.labels.astype(np.int64))
-        labels[b, (v.best + 1) % n] = 0  # at least one violator per scene, whatever the random model drew
-    loss, parts = total_loss(out, inp, gt, labels, LossWeights())
-    assert set(parts) == {"target_cls", "target_offset", "motion", "reward", "constraint", "node_completion"}
+                              np.zeros((0, 30, 5)), sc.roadmap.drivable_area, LabelKinds(), "all")
+        labels[b, idx] = torch.from_numpy(v.labels.astype(np.int64))
+        labels[b, idx[(v.best + 1) % len(idx)]] = 0  # at least one violator per scene, whatever the random model drew
+    loss, parts = total_loss(out, inp, gt, labels, LossWeights(), balanced_constraint=True)
+    assert set(parts) == {"target_cls", "target_offset", "motion", "heading", "speed", "control_change",
+                          "target_reach", "reward", "constraint", "node_completion"}
     loss.backward()
     silent = [name for name, p in model.named_parameters() if p.grad is None or not (p.grad != 0).any()]
     assert silent == []
@@ -80,7 +90,7 @@ def test_baseline_model_has_constraint_one():
     with torch.no_grad():
         out = model(collate_inputs([vectorize(scene)]))
     assert (out.constraints == 1.0).all()
-    m = out.selected_mask[0]
+    m = out.candidate_mask[0]
     p = torch.softmax(out.rewards[0, m], 0)
     torch.testing.assert_close(out.probabilities[0, m], p)
 
@@ -108,3 +118,34 @@ def test_ego_frame_future_round_trip(scenes):
     sv = vectorize(scenes[1])
     fut = expert_future(scenes[1])
     np.testing.assert_allclose(states_to_ego_frame(states_to_map_frame(fut, sv.ego_pose), sv.ego_pose), fut, atol=1e-9)
+
+
+def test_candidates_that_repeat_an_earlier_one_are_masked():
+    traj = torch.zeros(1, 4, 3, 4)
+    traj[0, 1, :, 0] = 0.1  # within 0.2 m of candidate 0 at every step
+    traj[0, 2, :, 0] = torch.tensor([0.0, 0.0, 1.0])  # apart at the last step
+    traj[0, 3, :, 0] = 0.05  # close to 0 and 1, but 1 is masked: still a repeat of 0
+    mask = torch.ones(1, 4, dtype=torch.bool)
+    assert distinct_candidates(traj, mask, 0.2).tolist() == [[True, False, True, False]]
+    assert distinct_candidates(traj, mask, 0.0).all()
+
+
+def test_bernstein_controls_start_at_the_current_control_and_stay_in_the_hull():
+    basis = bernstein_basis(5, 30)
+    torch.testing.assert_close(basis.sum(0), torch.ones(30))  # a partition of unity
+    coeffs = torch.tensor([0.3, -1.0, 2.0, 0.5, 0.0, 1.0])
+    u = coeffs @ basis
+    assert abs(u[0].item() - 0.3) < 0.35 and u.min() >= -1.0 and u.max() <= 2.0
+    assert torch.abs(torch.diff(u)).max() < 0.3  # smooth: no step-to-step jumps
+
+
+def test_plans_start_from_the_current_yaw_rate(scenes):
+    torch.manual_seed(0)
+    model = ConstraintPlanner(ModelConfig()).eval()
+    inp = collate_inputs([vectorize(scenes[0])])
+    turning = replace(inp, ego_controls=torch.tensor([[0.0, 0.3]]))
+    with torch.no_grad():
+        out = model(turning)
+    heading = out.controls[0, :, 0, 1]
+    # The first applied yaw rate is near the current 0.3 rad/s for every motion candidate.
+    assert (heading - 0.3).abs().max() < 0.15

@@ -5,9 +5,9 @@ import pytest
 import torch
 
 from planner.checkpoint import load_checkpoint
-from planner.dataset import DataConfig, build_dataset
+from planner.dataset import DataConfig, PlannerDataset, build_dataset
 from planner.learned import LearnedPlanner
-from planner.train import TrainConfig, auroc, train
+from planner.train import DEPARTURE_WEIGHT, TURN_WEIGHT, TrainConfig, auroc, sample_weights, train
 
 
 def test_auroc_by_hand():
@@ -84,3 +84,13 @@ def test_ego_history_dropout_flattens_only_the_ego_history_of_the_dropped_scenes
     assert (w[ego, X0:Y1 + 1] == 0).all() and (w[ego, COS] == 1).all() and (w[ego, SIN] == 0).all()
     assert np.allclose(w[ego, SPEED], 8.0)
     np.testing.assert_array_equal(w[~ego], v[~ego])  # the other agents and the map are untouched
+
+
+def test_departures_and_turns_are_drawn_more_often():
+    gt = np.zeros((3, 30, 4), dtype=np.float32)
+    gt[0, -1, :2] = [3.0, 0.0]  # moves 3 m from standstill: a departure
+    gt[1, -1, :3] = [20.0, 5.0, 0.6]  # a turn
+    gt[2, -1, :2] = [20.0, 0.0]  # straight on
+    ds = PlannerDataset({"gt": gt, "ego_speed": np.array([0.0, 8.0, 8.0], dtype=np.float32),
+                         "net_paths": np.asarray(["x"])})
+    np.testing.assert_allclose(sample_weights(ds), [DEPARTURE_WEIGHT, TURN_WEIGHT, 1.0])

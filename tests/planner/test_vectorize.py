@@ -16,10 +16,12 @@ from planner.vectorize import (
     TIME,
     TYPE_COLUMN,
     VectorizeConfig,
+    current_controls,
     map_features,
     states_to_ego_frame,
     states_to_map_frame,
     to_ego_frame,
+    trajectory_to_ego_frame,
     vectorize,
 )
 from tests.planner.scenes import make_scene, straight_roadmap
@@ -116,3 +118,21 @@ def test_targets_cover_route_and_branch_within_reach(roadmap):
     stopped = vectorize(make_scene(roadmap, ego=(80.0, -1.6, 0.0, 0.0)), cfg).targets
     assert np.linalg.norm(stopped, axis=1).max() <= cfg.reach_m(0.0) + 1e-3
     assert np.linalg.norm(stopped, axis=1).min() < 0.5  # stopping where it is is representable
+
+
+def test_trajectory_headings_are_wrapped_once_and_stay_continuous():
+    pose = np.array([0.0, 0.0, 3.0])
+    h = np.array([3.1, 3.2, -3.0])  # map headings that cross +-pi
+    states = np.stack([np.zeros(3), np.zeros(3), h, np.ones(3)], axis=1)
+    rel = trajectory_to_ego_frame(states, pose)[:, 2]
+    np.testing.assert_allclose(rel, [0.1, 0.2, 2 * np.pi - 6.0], atol=1e-12)
+    assert abs(states_to_ego_frame(np.array([0.0, 0.0, 3.0 + 2 * np.pi, 1.0]), pose)[2]) < 1e-12
+
+
+def test_current_controls_come_from_the_last_two_steps():
+    hist = np.zeros((11, 4))
+    hist[:, 2] = 0.02 * np.arange(11)  # turning at 0.2 rad/s
+    hist[:, 3] = 5.0 + 0.1 * np.arange(11)  # accelerating at 1 m/s^2
+    accel, yaw_rate = current_controls(hist, np.ones(11, dtype=bool), 0.1)
+    assert accel == pytest.approx(1.0) and yaw_rate == pytest.approx(0.2)
+    assert current_controls(hist, np.r_[np.ones(9), 0, 1].astype(bool), 0.1) == (0.0, 0.0)

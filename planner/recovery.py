@@ -1,0 +1,93 @@
+"""Recovery samples (ChauffeurNet's perturbations): the ego put a little off its logged path, with a
+smooth way back as the target, so that the planner learns to return to its lane.
+
+Logged driving is perfect lane keeping: a planner trained only on it has never seen a car that is
+1 m off its lane or 10 degrees askew, and in closed loop it keeps such an error instead of removing
+it (issue 10: +10 degrees gave a plan still +8 degrees off after 1 s). A recovery sample takes a
+logged sample and
+
+- shifts the ego's current pose sideways by ``offset_m`` and turns it by ``rotation_rad``, with its
+  history bent smoothly into the new pose (the error grows over the last second, as a drift does);
+- replaces the logged future by the logged path plus a lateral offset that starts at the ego's new
+  offset and slope and returns to 0 (a cubic in time, zero value and slope at ``return_s``), with
+  the logged speeds: a feasible lane change back at the logged pace.
+
+Only samples whose ego moves at least ``MIN_SPEED_MPS`` are perturbed: a standing car cannot move
+sideways, and its way back would not be drivable.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+MIN_SPEED_MPS = 2.0
+
+
+@dataclass(frozen=True)
+class RecoveryConfig:
+    """Which samples get a perturbed copy, and how large the perturbations are (uniform draws)."""
+
+    fraction: float = 0.5  # share of the eligible samples that get one perturbed copy; 0 = off
+    max_offset_m: float = 1.0
+    max_rotation_rad: float = math.radians(10.0)
+    return_s: float = 2.0  # the lateral error is gone after this long
+    seed: int = 0
+
+    def __post_init__(self):
+        if not 0.0 <= self.fraction <= 1.0:
+            raise ValueError(f"RecoveryConfig.fraction must be in [0, 1], got {self.fraction}")
+        if self.max_offset_m < 0 or self.max_rotation_rad < 0 or not self.return_s > 0:
+            raise ValueError(f"bad RecoveryConfig: {self}")
+
+
+def _smoothstep(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def perturb_history(states: np.ndarray, offset_m: float, rotation_rad: float) -> np.ndarray:
+    """A history (H, 4) bent so that it ends ``offset_m`` to the left of its last pose and turned by
+    ``rotation_rad``; the bend grows smoothly from nothing at the oldest state (its speeds kept)."""
+    out = np.array(states, dtype=float, copy=True)
+    h = len(out)
+    w = _smoothstep(np.arange(h) / max(h - 1, 1))
+    x, y, heading = out[-1, :3]
+    normal = np.array([-math.sin(heading), math.cos(heading)])
+    rel = out[:, :2] - out[-1, :2]
+    c, s = np.cos(rotation_rad * w), np.sin(rotation_rad * w)
+    out[:, 0] = x + c * rel[:, 0] - s * rel[:, 1] + offset_m * w * normal[0]
+    out[:, 1] = y + s * rel[:, 0] + c * rel[:, 1] + offset_m * w * normal[1]
+    out[:, 2] = heading + rotation_rad * w
+    return out
+
+
+def recovery_future(future: np.ndarray, now: np.ndarray, offset_m: float, rotation_rad: float,
+                    return_s: float, dt_s: float) -> np.ndarray:
+    """The logged future (T, 4) of a car now at ``now`` (4,) turned into the way back for the same car
+    perturbed by ``offset_m`` (left) and ``rotation_rad``: the logged points shifted along their
+    normals by d(t), the cubic with d(0) = offset, d'(0) = v tan(rotation), d(return) = d'(return) = 0,
+    headings turned by the slope of d."""
+    t = dt_s * np.arange(1, len(future) + 1)
+    r = return_s
+    d0, v0 = offset_m, float(now[3]) * math.tan(rotation_rad)
+    tau = np.minimum(t, r)
+    # Cubic Hermite on [0, r]: value d0 -> 0, slope v0 -> 0.
+    u = tau / r
+    d = d0 * (2 * u**3 - 3 * u**2 + 1) + v0 * r * (u**3 - 2 * u**2 + u)
+    d_dot = (d0 * (6 * u**2 - 6 * u) + v0 * r * (3 * u**2 - 4 * u + 1)) / r
+    d, d_dot = np.where(t < r, d, 0.0), np.where(t < r, d_dot, 0.0)
+    heading = future[:, 2]
+    out = np.array(future, dtype=float, copy=True)
+    out[:, 0] -= d * np.sin(heading)
+    out[:, 1] += d * np.cos(heading)
+    out[:, 2] = heading + np.arctan2(d_dot, np.maximum(future[:, 3], MIN_SPEED_MPS))
+    return out
+
+
+def draw_perturbation(config: RecoveryConfig, rng: np.random.Generator) -> tuple[float, float]:
+    """(offset_m, rotation_rad), each uniform within the configured bounds."""
+    return (float(rng.uniform(-config.max_offset_m, config.max_offset_m)),
+            float(rng.uniform(-config.max_rotation_rad, config.max_rotation_rad)))

@@ -1,0 +1,45 @@
+import math
+
+import numpy as np
+import pytest
+
+from planner.recovery import RecoveryConfig, draw_perturbation, perturb_history, recovery_future
+from tests.planner.scenes import constant_history
+
+DT = 0.1
+
+
+def logged_future(speed=10.0, steps=30):
+    """The ego's logged future (T, 4) along +x from (20, -1.6), after constant_history's last state."""
+    t = DT * np.arange(1, steps + 1)
+    return np.stack([20.0 + speed * t, np.full(steps, -1.6), np.zeros(steps), np.full(steps, speed)], axis=1)
+
+
+def test_a_bent_history_ends_at_the_perturbed_pose_and_starts_where_it_did():
+    hist = constant_history(20.0, -1.6, 0.0, 10.0)
+    bent = perturb_history(hist, 1.0, math.radians(10.0))
+    np.testing.assert_allclose(bent[-1], [20.0, -0.6, math.radians(10.0), 10.0], atol=1e-12)
+    np.testing.assert_allclose(bent[0], hist[0], atol=1e-12)
+    assert (np.abs(np.diff(bent[:, 2])) < math.radians(3.0)).all()  # the bend grows smoothly
+
+
+@pytest.mark.parametrize(("offset", "rotation"), [(1.0, 0.0), (-1.0, 0.0), (0.0, math.radians(10)), (0.5, -0.1)])
+def test_the_way_back_starts_at_the_perturbation_and_is_on_the_log_after_return_s(offset, rotation):
+    now = np.array([20.0, -1.6, 0.0, 10.0])
+    fut = logged_future()
+    back = recovery_future(fut, now, offset, rotation, 2.0, DT)
+    # Its first step continues from the perturbed pose: offset plus the slope v tan(rotation) dt.
+    assert back[0, 1] - (-1.6) == pytest.approx(offset + 10.0 * math.tan(rotation) * DT, abs=0.08)
+    np.testing.assert_allclose(back[20:], fut[20:], atol=1e-9)  # from 2 s on, the logged path
+    assert np.abs(np.diff(back[:, 2])).max() < 0.1  # headings change smoothly
+    np.testing.assert_allclose(back[:, 3], fut[:, 3])  # at the logged speeds
+
+
+def test_perturbations_are_drawn_within_their_bounds():
+    cfg = RecoveryConfig(max_offset_m=0.5, max_rotation_rad=0.1)
+    rng = np.random.default_rng(0)
+    draws = np.array([draw_perturbation(cfg, rng) for _ in range(200)])
+    assert np.abs(draws[:, 0]).max() <= 0.5 and np.abs(draws[:, 1]).max() <= 0.1
+    assert np.abs(draws[:, 0]).max() > 0.4
+    with pytest.raises(ValueError):
+        RecoveryConfig(fraction=1.5)
