@@ -81,16 +81,18 @@ def main() -> None:
     p.add_argument("--n", type=int, default=20)
     p.add_argument("--datasets", default=",".join(DATASETS))
     p.add_argument("--modes", default="replay,reactive")
-    p.add_argument("--car-follow-model", default=CAR_FOLLOW_MODEL, help="SUMO's model of the released drivers")
+    p.add_argument("--car-follow-model", default=None,
+                   help=f"SUMO's model of the released drivers (default: the bridge's, {CAR_FOLLOW_MODEL})")
     p.add_argument("--csv", default=None)
     args = p.parse_args()
+    model = {} if args.car_follow_model is None else {"car_follow_model": args.car_follow_model}
     rows = []
     for dataset in args.datasets.split(","):
         for recording, scenario in scenarios_of(dataset, args.n):
             for mode in args.modes.split(","):
                 t = time.perf_counter()
-                result = run_episode(recording, scenario, ExpertPlanner(), EpisodeConfig(traffic=mode, keep_trace=True,
-                                                                                car_follow_model=args.car_follow_model))
+                config = EpisodeConfig(traffic=mode, keep_trace=True, **model)
+                result = run_episode(recording, scenario, ExpertPlanner(), config)
                 rows.append({"dataset": dataset, "scenario": scenario.id, "traffic": mode,
                              "collision": result.metrics["collision"], "success": result.metrics["success"],
                              **figures(recording, scenario, result), "wall_s": time.perf_counter() - t})

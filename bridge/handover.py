@@ -13,9 +13,10 @@ import numpy as np
 from sumo_scenarios.geometry import boxes_overlap, make_boxes
 from sumo_scenarios.route import Polyline
 
-EMERGENCY_DECEL_MPS2 = 4.5
-"""Braking harder than this is an emergency: SUMO's default comfortable deceleration of a car, and
-more than any vehicle of the bundled logs brakes."""
+EMERGENCY_DECEL_MPS2 = 7.0
+"""Braking harder than this is an emergency: harder than any vehicle of the bundled generated logs
+brakes (6.2 m/s² at most; their drivers' deceleration is 4.5), short of SUMO's emergency deceleration
+of a car (9 m/s²), where SUMO's drivers end up when a hand-over leaves them no room."""
 DRIFT_AFTER_S = 5.0
 """The along-path drift of a released vehicle is measured this long after its release."""
 

@@ -2,8 +2,9 @@
 
 A vehicle is released only where SUMO can hold it as it is: at its exact logged pose, on a normal
 lane of its route (never inside a junction, where netconvert's guessed priorities would replace what
-the humans did), far enough before the next junction to stop for it at its own deceleration (so that
-SUMO's junction logic has room to act), with its box free of every other box (the ego's included),
+the humans did), where the car-following model could still stop at its next junction without braking
+harder than the vehicle's deceleration if it has to yield there (so that SUMO's junction logic has
+room to act), with its box free of every other box (the ego's included),
 and with a gap to its leader that the car-following model accepts without braking harder than the
 vehicle's own deceleration. Otherwise it stays replayed and is tried again at the next step.
 """
@@ -37,10 +38,12 @@ def release_blocker(api: ModuleType, roadmap: RoadMap, agent_id: str, log_state:
     if lane is None or lane.internal:
         return "junction"
     speed = float(log_state[3])
-    to_junction_m = lane.length_m - vehicle.getLanePosition(agent_id)
-    enters_junction = any(roadmap.lanes[s].internal for s in lane.successors if s in roadmap.lanes)
-    if enters_junction and to_junction_m < speed**2 / (2.0 * vehicle.getDecel(agent_id)):
-        return "junction ahead"
+    decel = vehicle.getDecel(agent_id)
+    links = vehicle.getNextLinks(agent_id)
+    if links and not links[0][2]:  # its next link has no priority: it may have to stop at the junction
+        to_junction_m = lane.length_m - vehicle.getLanePosition(agent_id)
+        if vehicle.getFollowSpeed(agent_id, speed, to_junction_m, 0.0, decel) < speed - decel * dt_s - 1e-6:
+            return "junction ahead"
     if boxes_overlap(box[None], other_boxes).any():
         return "occupied"
     leader = vehicle.getLeader(agent_id, LEADER_LOOKAHEAD_M)
@@ -50,6 +53,6 @@ def release_blocker(api: ModuleType, roadmap: RoadMap, agent_id: str, log_state:
             return "gap"
         follow = vehicle.getFollowSpeed(agent_id, speed, gap_m, vehicle.getSpeed(leader_id),
                                         vehicle.getDecel(leader_id), leader_id)
-        if follow < speed - vehicle.getDecel(agent_id) * dt_s - 1e-6:
+        if follow < speed - decel * dt_s - 1e-6:
             return "gap"
     return None

@@ -143,3 +143,22 @@ def test_the_minor_road_car_yields_to_the_ghost_ego_as_to_a_sumo_driven_one(
     assert 0 < second < len(MINOR_OFFSETS_S)  # the timings include both orders
     assert collisions == []
     assert differ == []
+
+
+def test_hybrid_traffic_releases_only_the_vehicles_that_come_near_the_ego(tmp_path, tiny_net, eastbound_lane_y):
+    # "near" drives 15 m ahead of the ego on the next lane; "far" comes the other way from 210 m and
+    # is still 50 m off when the logs end (10 s), beyond the 20 m conflict distance.
+    rows = straight_track("ego", -100.0, eastbound_lane_y, 8.0, 10.0)
+    rows += straight_track("near", -85.0, eastbound_lane_y + 3.2, 8.0, 10.0)
+    rows += straight_track("far", 110.0, -eastbound_lane_y, 8.0, 10.0, heading_rad=WEST)
+    rec = make_recording(tmp_path / "rec", tiny_net, rows, end_s=8.0)
+    hybrid = run_episode(rec, rec.scenarios[0], ExpertPlanner(), EpisodeConfig(traffic="hybrid", keep_trace=True))
+    release = dict(zip(hybrid.trace.agent_ids, hybrid.trace.agent_release_step, strict=True))
+    assert release["near"] == int(round(rec.scenarios[0].history_s / 0.1)) and release["far"] == -1
+    assert hybrid.handover["kept_replayed"] == 1
+    far = hybrid.trace.agent_ids.index("far")
+    reactive = run_episode(rec, rec.scenarios[0], ExpertPlanner(), EpisodeConfig(traffic="reactive"))
+    assert reactive.handed_over == 2
+    logged = np.array([[r["x"], r["y"]] for r in rows if r["agent_id"] == "far"])
+    steps = hybrid.trace.agent_states.shape[1]
+    np.testing.assert_allclose(hybrid.trace.agent_states[far, :, :2], logged[:steps])  # replayed: its log
