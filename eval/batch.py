@@ -337,7 +337,7 @@ def run_spec(spec: EpisodeSpec) -> EpisodeOutcome:
     try:
         return _run_spec(spec)
     except Exception as exc:  # an episode's failure is a result, the batch goes on
-        return EpisodeOutcome(error_row(spec, type(exc).__name__, str(exc)))
+        return EpisodeOutcome(error_row(spec, type(exc).__name__, str(exc) or repr(exc)))
 
 
 def _run_spec(spec: EpisodeSpec) -> EpisodeOutcome:
@@ -404,6 +404,7 @@ def _worker_loop(conn) -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent()
     try:
         conn.send(_READY)
         while (task := conn.recv()) is not None:
@@ -415,6 +416,18 @@ def _worker_loop(conn) -> None:
             conn.send(out)
     except (EOFError, OSError):  # BrokenPipeError included
         return
+
+
+def _die_with_parent() -> None:
+    """On Linux, have the kernel kill this worker when the batch process dies (kill -9 included), so
+    that no worker of a killed batch runs its episode on to the end."""
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux
+        pass
 
 
 class _Worker:

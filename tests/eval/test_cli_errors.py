@@ -405,17 +405,27 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in path.read_text().split()] if path.exists() else []
 
 
-@pytest.mark.sumo
-def test_sigterm_stops_workers_at_once_keeps_finished_episodes_and_writes_the_index(tiny_cache, tmp_path):
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "eval.cli", "--cache", str(tiny_cache), "eval", "--scenarios",
+def _alive(pids: list[int]) -> list[int]:
+    return [pid for pid in pids if Path(f"/proc/{pid}").exists()
+            and "zombie" not in Path(f"/proc/{pid}/status").read_text()]
+
+
+def _batch_under_way(cache: Path, out: Path) -> tuple[subprocess.Popen, list[int]]:
+    """A 32-episode batch on two worker processes, once its first episode is written; and its workers."""
+    cmd = [sys.executable, "-m", "eval.cli", "--cache", str(cache), "eval", "--scenarios",
            "tiny-cross/v00_WE@1.0,tiny-cross/v02_EW@2.0", "--planners", "idm,pdm", "--seeds", "0-3", "--workers", "2",
            "--out", str(out)]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
     while not list((out / "episodes").glob("*.json")) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
-    workers = _children(proc.pid)
+    return proc, _children(proc.pid)
+
+
+@pytest.mark.sumo
+def test_sigterm_stops_workers_at_once_keeps_finished_episodes_and_writes_the_index(tiny_cache, tmp_path):
+    out = tmp_path / "out"
+    proc, workers = _batch_under_way(tiny_cache, out)
     proc.send_signal(signal.SIGTERM)
     t0 = time.monotonic()
     _, err = proc.communicate(timeout=30)
@@ -426,8 +436,16 @@ def test_sigterm_stops_workers_at_once_keeps_finished_episodes_and_writes_the_in
     assert 1 <= len(finished) < 32
     assert len(pd.read_parquet(out / "episodes.parquet")) == len(finished)
     time.sleep(0.5)
-    assert not [pid for pid in workers if Path(f"/proc/{pid}").exists() and
-                "zombie" not in Path(f"/proc/{pid}/status").read_text()], "workers outlived the batch"
+    assert len(workers) >= 2 and not _alive(workers), "workers outlived the batch"
+
+
+@pytest.mark.sumo
+def test_workers_of_a_batch_killed_outright_die_with_it(tiny_cache, tmp_path):
+    proc, workers = _batch_under_way(tiny_cache, tmp_path / "out")
+    proc.kill()
+    proc.wait()
+    time.sleep(1.0)
+    assert len(workers) >= 2 and not _alive(workers), "workers outlived the batch"
 
 
 def test_a_reader_that_goes_away_is_not_an_error(tmp_path):
