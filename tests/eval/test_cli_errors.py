@@ -457,3 +457,10 @@ def test_a_reader_that_goes_away_is_not_an_error(tmp_path):
     proc.wait(timeout=60)
     assert err == b"", err.decode()
     assert proc.returncode == 128 + signal.SIGPIPE
+
+
+def test_argument_checks_use_the_simulation_step():
+    from bridge.session import STEP_S
+    from eval import cli_args
+
+    assert cli_args.STEP_S == STEP_S
