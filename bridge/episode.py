@@ -322,8 +322,10 @@ def _release(api, actors: Actors, mode, tracks, k: int, ego: int, ego_state: np.
              now_valid: np.ndarray, sim_states: np.ndarray, waiting: np.ndarray, roadmap, desired: np.ndarray,
              released: np.ndarray, release_step: np.ndarray) -> None:
     """Hand to SUMO's drivers the waiting ghosts that the mode's trigger and the release rules allow."""
-    ego_box = make_boxes(*ego_state[:3], *tracks.sizes[ego])
     agents = np.flatnonzero(waiting)
+    if not len(agents):
+        return
+    ego_box = make_boxes(*ego_state[:3], *tracks.sizes[ego])
     boxes = make_boxes(*now[:, :3].T, *tracks.sizes.T)
     boxes[~now_valid] = np.nan
     boxes[ego] = ego_box
