@@ -33,3 +33,27 @@ def make_scene(roadmap: RoadMap, ego=(20.0, -1.6, 0.0, 10.0), agents=(), route=(
                  ego_valid=np.ones(h, dtype=bool), ego_size=EGO_SIZE.copy(), agents=hist, roadmap=roadmap,
                  route_lanes=tuple(route), route=route_centerline(roadmap, route),
                  goal_xy=np.array([200.0, -1.6]))
+
+
+def busy_scene(roadmap: RoadMap, n_agents: int = 24, seed: int = 0,
+               route: tuple[str, ...] = ("Win_1", ":J_WE1", "Eout_1")) -> Scene:
+    """On ``sumo_scenarios.handmade.intersection_roadmap``: the ego approaching the junction from W
+    at 10 m/s, 25 m into its arm, and ``n_agents`` cars on the other normal lanes (seeded positions
+    and speeds, constant histories)."""
+    rng = np.random.default_rng(seed)
+    h = 11
+
+    def history(lane_id: str, s_now: float, speed: float) -> np.ndarray:
+        p0, p1 = roadmap.lanes[lane_id].shape[[0, -1]]
+        d = (p1 - p0) / np.linalg.norm(p1 - p0)
+        x, y = p0 + s_now * d
+        return constant_history(x, y, float(np.arctan2(d[1], d[0])), speed, h)
+
+    normal = [ln.id for ln in roadmap.lanes.values() if ln.function == "" and ln.id != "Win_1"]
+    states = [history(normal[i % len(normal)], rng.uniform(5.0, 50.0), rng.uniform(0.0, 12.0)) for i in range(n_agents)]
+    ego = history("Win_1", 125.0, 10.0)
+    agents = StateHistory(tuple(f"a{i}" for i in range(n_agents)), ("car",) * n_agents,
+                          np.array(states).reshape(n_agents, h, 4), np.tile(EGO_SIZE, (n_agents, 1)),
+                          np.ones((n_agents, h), dtype=bool))
+    return Scene(0.0, DT_S, "busy", "ego", ego, np.ones(h, dtype=bool), EGO_SIZE.copy(), agents, roadmap,
+                 route, route_centerline(roadmap, route), roadmap.lanes[route[-1]].shape[-1].copy())
