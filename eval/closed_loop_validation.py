@@ -43,9 +43,13 @@ class ClosedLoopValidation:
         planner = parse_planner(f"learned(checkpoint={Path(checkpoint).resolve()})")
         specs = episode_specs(BatchConfig(self.scenarios, (planner,), (self.traffic,), (0,), cache=self.cache))
         rows = []
-        with make_executor(default_backend(self.workers), self.workers) as pool:
-            for task in pool.imap(run_spec, specs):
-                rows.append(task.value.row if task.ok else {"status": "error", "error": task.error})
+        threads = torch.get_num_threads()  # the learned planner plans on one; training goes on with its own
+        try:
+            with make_executor(default_backend(self.workers), self.workers) as pool:
+                for task in pool.imap(run_spec, specs):
+                    rows.append(task.value.row if task.ok else {"status": "error", "error": task.error})
+        finally:
+            torch.set_num_threads(threads)
         failed = [r for r in rows if r.get("status") != "ok"]
         if rows and len(failed) == len(rows):
             raise RuntimeError(f"closed-loop validation of {checkpoint}: every episode failed, the first with "

@@ -94,3 +94,23 @@ def test_departures_and_turns_are_drawn_more_often():
     ds = PlannerDataset({"gt": gt, "ego_speed": np.array([0.0, 8.0, 8.0], dtype=np.float32),
                          "net_paths": np.asarray(["x"])})
     np.testing.assert_allclose(sample_weights(ds), [DEPARTURE_WEIGHT, TURN_WEIGHT, 1.0])
+
+
+@pytest.mark.sumo
+def test_the_closed_loop_best_epoch_is_best_pt_beside_the_open_loop_best(tmp_path, tiny_recording):
+    pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios[:2]]
+    scores = iter([0.1, 0.6, 0.3])
+    driven = []
+
+    def validator(checkpoint):  # stands in for eval.closed_loop_validation.ClosedLoopValidation
+        driven.append(load_checkpoint(checkpoint)["epoch"])
+        return {"score": next(scores), "success": 0.5}
+
+    config = TrainConfig(out_dir=str(tmp_path / "run"), epochs=3, batch_size=8, progress=False,
+                         closed_loop_every_epochs=1, cache_dir=str(tmp_path / "cache"))
+    best = train(config, pairs, closed_loop=validator)
+    assert driven == [0, 1, 2] and best == tmp_path / "run" / "best.pt"
+    assert load_checkpoint(best)["epoch"] == 1 and load_checkpoint(best)["best_closed_loop_score"] == 0.6
+    assert (tmp_path / "run" / "best_open_loop.pt").is_file()
+    rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
+    assert [float(r["closed_loop_score"]) for r in rows] == [0.1, 0.6, 0.3]
