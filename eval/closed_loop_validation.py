@@ -31,6 +31,8 @@ class ClosedLoopValidation:
     cache: str | None = None
 
     def __call__(self, checkpoint: Path) -> dict[str, float]:
+        import torch
+
         from eval.batch import (
             BatchConfig,
             default_backend,
