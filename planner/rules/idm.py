@@ -20,6 +20,9 @@ through ``kinematics.step`` with two controllers, vectorised over proposals:
 
 The route is handled in path coordinates on a window of it resampled every ``PATH_SPACING_M``:
 ``s`` the arc length along the route, ``d`` the signed lateral offset (positive to the left).
+
+The step loop and the projections onto the window run compiled (``rollout_kernel``): numpy's
+per-call overhead over 30 sequential steps was the whole cost of a plan.
 """
 
 from __future__ import annotations
@@ -28,8 +31,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planner.kinematics import DEFAULT_LIMITS, BicycleLimits, step_np
+from planner.kinematics import DEFAULT_LIMITS, BicycleLimits
 from planner.plan import Plan
+from planner.rules.rollout_kernel import follow_kernel, limits_array, project_points
 from planner.scene import HORIZON_S, Scene
 from sumo_scenarios.geometry import box_corners, wrap_angle
 from sumo_scenarios.route import Polyline
@@ -73,6 +77,12 @@ TRACKING_RADIUS_M = 3.0
 
 DEFAULT_LANE_WIDTH_M = 3.2
 
+# What the compiled rollout (rollout_kernel.follow_kernel) reads of the constants above.
+_IDM_PARAMETERS = np.array([IDM_MAX_ACCEL_MPS2, IDM_MIN_GAP_M, IDM_HEADWAY_S,
+                            2.0 * np.sqrt(IDM_MAX_ACCEL_MPS2 * IDM_COMFORT_DECEL_MPS2), IDM_GAP_FLOOR_M,
+                            float(IDM_EXPONENT), IDM_MIN_DESIRED_SPEED_MPS])
+_CONTROL_PARAMETERS = np.array([TRACKING_TIME_S, TRACKING_MIN_M])
+
 
 @dataclass(frozen=True)
 class PathWindow:
@@ -100,24 +110,14 @@ class PathWindow:
         U-turn) does not jump onto the other leg.
         """
         pts = np.asarray(xy, dtype=float)
-        flat = pts.reshape(-1, 2)
-        n_seg = len(self.s_m) - 1
+        flat = np.ascontiguousarray(pts.reshape(-1, 2))
         if near_s_m is None:
-            idx = np.broadcast_to(np.arange(n_seg), (len(flat), n_seg))
+            near, half = np.zeros(len(flat)), -1
         else:
+            near = np.ascontiguousarray(np.broadcast_to(np.asarray(near_s_m, dtype=float).ravel(), (len(flat),)))
             half = int(np.ceil(radius_m / PATH_SPACING_M)) + 1
-            centre = np.rint((np.ravel(near_s_m) - self.s_m[0]) / PATH_SPACING_M).astype(int)
-            idx = np.minimum(np.maximum(centre[:, None] + np.arange(-half, half + 1), 0), n_seg - 1)
-        rel = flat[:, None] - self.xy[idx]  # (M, K, 2) from each segment's start
-        direction, length = self._seg_dir[idx], self._seg_len[idx]
-        along_raw = rel[..., 0] * direction[..., 0] + rel[..., 1] * direction[..., 1]
-        along = np.minimum(np.maximum(along_raw, 0.0), length)
-        across = direction[..., 0] * rel[..., 1] - direction[..., 1] * rel[..., 0]
-        # Squared distance to the segment: across^2, plus the overshoot beyond an end.
-        best = np.argmin(across**2 + (along_raw - along) ** 2, axis=1)
-        rows = np.arange(len(flat))
-        s = self.s_m[idx[rows, best]] + along[rows, best]
-        return s.reshape(pts.shape[:-1]), across[rows, best].reshape(pts.shape[:-1])
+        s, d = project_points(flat, near, half, self.s_m, self.xy, self._seg_dir, self._seg_len, PATH_SPACING_M)
+        return s.reshape(pts.shape[:-1]), d.reshape(pts.shape[:-1])
 
 
 def path_window(route: Polyline, s_from_m: float, s_to_m: float) -> PathWindow:
@@ -178,21 +178,6 @@ def scene_obstacles(scene: Scene, window: PathWindow) -> tuple[PathObstacles, np
     return path_obstacles(window, boxes, scene.agents.states[valid, -1, 3]), valid
 
 
-def idm_interaction(speed_mps, gap_m, leader_speed_mps) -> np.ndarray:
-    """IDM's braking term (s* / s)^2 with s* = s0 + max(0, v T + v dv / (2 sqrt(a b))); broadcasts."""
-    v = np.asarray(speed_mps, dtype=float)
-    closing = v * (v - leader_speed_mps) / (2.0 * np.sqrt(IDM_MAX_ACCEL_MPS2 * IDM_COMFORT_DECEL_MPS2))
-    desired_gap = IDM_MIN_GAP_M + np.maximum(0.0, v * IDM_HEADWAY_S + closing)
-    return (desired_gap / np.maximum(gap_m, IDM_GAP_FLOOR_M)) ** 2
-
-
-def idm_accel(speed_mps, desired_speed_mps, interaction) -> np.ndarray:
-    """IDM acceleration a (1 - (v / v0)^4 - interaction); ``interaction`` 0 on a free road."""
-    v0 = np.maximum(desired_speed_mps, IDM_MIN_DESIRED_SPEED_MPS)
-    free = (np.asarray(speed_mps, dtype=float) / v0) ** IDM_EXPONENT
-    return IDM_MAX_ACCEL_MPS2 * (1.0 - free - interaction)
-
-
 def follow_paths(
     window: PathWindow,
     state0: np.ndarray,
@@ -229,32 +214,12 @@ def follow_paths(
     followed = followed[:, leaders]
     rear, leader_speed = obstacles.s_rear_m[leaders], obstacles.speed_along_mps[leaders]
     table = _reference_table(window, state[0], float(s_now[0]), float(d[0]), offsets, fractions)
-    rows = np.arange(n)
-    states, s_trace = [], [s_now]
-    s = s_now
-    for k in range(steps):
-        v = state[:, 3]
-        # The reference at s, interpolated in the table (a uniform grid).
-        pos = (s - window.s_m[0]) / PATH_SPACING_M
-        i0 = np.minimum(np.maximum(pos.astype(int), 0), len(window.s_m) - 2)
-        frac = np.minimum(np.maximum(pos - i0, 0.0), 1.0)[:, None]
-        ref, ref_heading, kappa, desired = (table[rows, i0] * (1.0 - frac) + table[rows, i0 + 1] * frac).T
-        dist = np.maximum(TRACKING_TIME_S * v, TRACKING_MIN_M)
-        approach = -np.arctan((d - ref) / dist)
-        yaw_rate = v * (kappa + 4.0 * (approach - wrap_angle(state[:, 2] - ref_heading)) / dist)
-        # IDM behind every followed agent, each at constant speed along the path.
-        gap = rear + leader_speed * (k * dt_s) - (s[:, None] + ego_length_m / 2.0)
-        interaction = np.where(followed, idm_interaction(v[:, None], gap, leader_speed), 0.0).max(axis=1, initial=0.0)
-        if stop_s_m is not None:
-            stop = np.isfinite(stop_s_m)
-            stop_gap = np.where(stop, stop_s_m - (s + ego_length_m / 2.0), 1.0)
-            interaction = np.maximum(interaction, np.where(stop, idm_interaction(v, stop_gap, 0.0), 0.0))
-        accel = idm_accel(v, desired, interaction)
-        state = step_np(state, accel, yaw_rate, dt_s, limits)
-        s, d = window.project(state[:, :2], s, TRACKING_RADIUS_M + limits.max_speed_mps * dt_s)
-        states.append(state)
-        s_trace.append(s)
-    return np.stack(states, axis=1), np.stack(s_trace, axis=1)
+    stops = np.full(n, np.inf) if stop_s_m is None else np.asarray(stop_s_m, dtype=float)
+    half_search = int(np.ceil((TRACKING_RADIUS_M + limits.max_speed_mps * dt_s) / PATH_SPACING_M)) + 1
+    return follow_kernel(
+        table, window.s_m, window.xy, window._seg_dir, window._seg_len, PATH_SPACING_M, state, s_now, d,
+        followed, rear, leader_speed, stops, float(ego_length_m), int(steps), float(dt_s), limits_array(limits),
+        _IDM_PARAMETERS, _CONTROL_PARAMETERS, half_search)
 
 
 def _reference_table(window: PathWindow, state0: np.ndarray, s0_m: float, d0_m: float,

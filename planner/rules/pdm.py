@@ -87,22 +87,26 @@ class ProposalScores:
 
 
 def _at_fault_contacts(ego: np.ndarray, ego_size: np.ndarray, agent_boxes: np.ndarray) -> np.ndarray:
-    """Contacts (N, T, A) of ego states (N, T, 4) with agent boxes (T, A, 5) that the ego causes.
+    """Contacts (J, N, T, A) of ego states (J, N, T, 4) with agent boxes (J, T, A, 5) that the ego causes.
 
     After nuPlan's at-fault rule: a standing ego, or an agent whose centre is behind the ego's rear
     (it drove into the ego from behind), does not count. Only the pairs whose circumscribed
-    circles meet go through the separating-axis test.
+    circles meet go through the separating-axis test. J stacks several checks (the plan itself and
+    its time-to-collision projections) into one pass.
     """
-    rel = agent_boxes[None, ..., :2] - ego[:, :, None, :2]  # (N, T, A, 2)
-    reach = (np.hypot(*ego_size) + np.hypot(agent_boxes[..., 3], agent_boxes[..., 4])) / 2.0  # (T, A)
-    n, t, a = np.nonzero((rel**2).sum(-1) <= reach**2)
+    agent_boxes = agent_boxes[:, None]  # (J, 1, T, A, 5)
+    rel = agent_boxes[..., :2] - ego[..., None, :2]  # (J, N, T, A, 2)
+    reach = (np.hypot(*ego_size) + np.hypot(agent_boxes[..., 3], agent_boxes[..., 4])) / 2.0  # (J, 1, T, A)
+    j, n, t, a = np.nonzero((rel**2).sum(-1) <= reach**2)
     contact = np.zeros(rel.shape[:-1], dtype=bool)
     if len(n):
-        ego_boxes = np.concatenate([ego[n, t, :3], np.broadcast_to(ego_size, (len(n), 2))], axis=-1)
-        cos, sin = np.cos(ego[n, t, 2]), np.sin(ego[n, t, 2])
-        behind = rel[n, t, a, 0] * cos + rel[n, t, a, 1] * sin <= -ego_size[0] / 2.0
-        standing = ego[n, t, 3] <= STOPPED_SPEED_MPS
-        contact[n, t, a] = boxes_overlap(ego_boxes, agent_boxes[t, a]) & ~behind & ~standing
+        pose = ego[j, n, t]
+        ego_boxes = np.concatenate([pose[:, :3], np.broadcast_to(ego_size, (len(n), 2))], axis=-1)
+        cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        offset = rel[j, n, t, a]
+        behind = offset[:, 0] * cos + offset[:, 1] * sin <= -ego_size[0] / 2.0
+        standing = pose[:, 3] <= STOPPED_SPEED_MPS
+        contact[j, n, t, a] = boxes_overlap(ego_boxes, agent_boxes[j, 0, t, a]) & ~behind & ~standing
     return contact
 
 
@@ -133,20 +137,24 @@ def score_proposals(
     sizes = np.broadcast_to(agent_sizes[:, None], future.shape[:-1] + (2,))
     agent_boxes = np.concatenate([future[..., :3], sizes], axis=-1).swapaxes(0, 1)  # (T + K, A, 5)
 
-    collides = _at_fault_contacts(states, ego_size, agent_boxes[:steps]).any(axis=-1)  # (N, T)
-    ego_boxes = np.concatenate([states[..., :3], np.broadcast_to(ego_size, (n, steps, 2))], axis=-1)
-    offroad = boxes_offroad(drivable_area, ego_boxes, PDM_OFFROAD_TOLERANCE_M)
-    violation = collides | offroad
-    multiplicative = (~violation.any(axis=1)).astype(float)
-    first_violation = np.where(violation.any(axis=1), np.argmax(violation, axis=1), steps)
-
-    ttc_hit = np.zeros(n, dtype=bool)
+    # The plan itself (j = 0) and, for the time to collision, the ego projected at constant
+    # velocity k steps ahead from every step against the agents k steps later (j = 1, 2, ...).
+    egos, windows = [states], [agent_boxes[:steps]]
     for k in ttc_steps:
         ahead = states.copy()
         dist = states[..., 3] * k * dt_s
         ahead[..., 0] += dist * np.cos(states[..., 2])
         ahead[..., 1] += dist * np.sin(states[..., 2])
-        ttc_hit |= _at_fault_contacts(ahead, ego_size, agent_boxes[k:k + steps]).any(axis=(1, 2))
+        egos.append(ahead)
+        windows.append(agent_boxes[k:k + steps])
+    contacts = _at_fault_contacts(np.stack(egos), ego_size, np.stack(windows))  # (J, N, T, A)
+    collides = contacts[0].any(axis=-1)  # (N, T)
+    ego_boxes = np.concatenate([states[..., :3], np.broadcast_to(ego_size, (n, steps, 2))], axis=-1)
+    offroad = boxes_offroad(drivable_area, ego_boxes, PDM_OFFROAD_TOLERANCE_M)
+    violation = collides | offroad
+    multiplicative = (~violation.any(axis=1)).astype(float)
+    first_violation = np.where(violation.any(axis=1), np.argmax(violation, axis=1), steps)
+    ttc_hit = contacts[1:].any(axis=(0, 2, 3))
 
     speed = np.concatenate([np.broadcast_to(state0[3], (n, 1)), states[..., 3]], axis=1)
     heading = np.concatenate([np.broadcast_to(state0[2], (n, 1)), states[..., 2]], axis=1)
