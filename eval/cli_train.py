@@ -23,13 +23,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
             overrides[name] = str(value) if isinstance(value, Path) else value
     if args.no_oversample:
         overrides["oversample"] = False
-    if args.recovery_fraction is not None:
+    if args.recovery_fraction is not None or args.recovery_speed is not None:
         from dataclasses import replace
 
         from planner.dataset import DataConfig
 
         data = DataConfig()
-        overrides["data"] = replace(data, recovery=replace(data.recovery, fraction=args.recovery_fraction))
+        recovery = data.recovery
+        if args.recovery_fraction is not None:
+            recovery = replace(recovery, fraction=args.recovery_fraction)
+        if args.recovery_speed is not None:
+            recovery = replace(recovery, max_speed_change_mps=args.recovery_speed)
+        overrides["data"] = replace(data, recovery=recovery)
     closed_loop = None
     if args.closed_loop != "none":
         from eval.closed_loop_validation import ClosedLoopValidation
@@ -92,6 +97,8 @@ def register(sub) -> None:
                        help="draw every sample equally often (default: departures x4, turns x2)")
     train.add_argument("--recovery-fraction", type=cli_args.fraction, default=None,
                        help="share of moving samples that get a perturbed copy with a way back (default 0.5; 0 = off)")
+    train.add_argument("--recovery-speed", type=cli_args.non_negative, default=None, metavar="MPS",
+                       help="recovery samples also this much faster or slower than the log (m/s; default 0 = off)")
     train.add_argument("--closed-loop", default=DEFAULT_SCENARIOS, metavar="SELECTION",
                        help=f"validation scenarios the checkpoints drive (default {DEFAULT_SCENARIOS}; 'none' = off)")
     train.add_argument("--closed-loop-every-epochs", type=cli_args.at_least(1), default=None,

@@ -30,7 +30,9 @@ from planner.recovery import (
     RecoveryConfig,
     draw_perturbation,
     perturb_history,
+    perturb_speed_history,
     recovery_future,
+    speed_recovery_future,
 )
 from planner.scene import DT_S, StateHistory, build_scene, history_from_tracks
 from planner.vectorize import SceneVectors, VectorizeConfig, trajectory_to_ego_frame, vectorize
@@ -185,12 +187,17 @@ def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[
         variants = [(history, ego_future, False)]
         # One draw per step whether or not it perturbs, so that a sample's perturbation does not
         # depend on the samples before it.
-        draw, (offset, rotation) = rng.uniform(), draw_perturbation(rec_cfg, rng)
+        draw, (offset, rotation, speed_change) = rng.uniform(), draw_perturbation(rec_cfg, rng)
         if draw < rec_cfg.fraction and now[3] >= MIN_SPEED_MPS:
             states = history.states.copy()
+            ego_now, way_back = now, ego_future
+            if speed_change:
+                states[e] = perturb_speed_history(states[e], speed_change, DT_S)
+                way_back = speed_recovery_future(ego_future, now, speed_change, rec_cfg.return_s, DT_S)
+                ego_now = states[e, -1]
             states[e] = perturb_history(states[e], offset, rotation)
             bent = StateHistory(history.ids, history.kinds, states, history.sizes, history.valid)
-            way_back = recovery_future(ego_future, now, offset, rotation, rec_cfg.return_s, DT_S)
+            way_back = recovery_future(way_back, ego_now, offset, rotation, rec_cfg.return_s, DT_S)
             variants.append((bent, way_back, True))
         for hist_v, fut_v, perturbed in variants:
             scene = build_scene(hist_v, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap)

@@ -12,8 +12,14 @@ logged sample and
   offset and slope and returns to 0 (a cubic in time, zero value and slope at ``return_s``), with
   the logged speeds: a feasible lane change back at the logged pace.
 
-Only samples whose ego moves at least ``MIN_SPEED_MPS`` are perturbed: a standing car cannot move
-sideways, and its way back would not be drivable.
+Only samples whose ego moves at least ``MIN_SPEED_MPS`` are perturbed sideways: a standing car cannot
+move sideways, and its way back would not be drivable.
+
+A speed perturbation (``max_speed_change_mps``, 0 = off) does the same along the path: the ego is
+made faster or slower than the log by up to that much (its history's speeds changed by an amount
+that grows over the last second, its positions rebuilt from them), and the target returns to the
+logged speed over ``return_s`` along the logged path. A planner that stalls in a jam while the log
+drives on (or runs faster than the log into the car ahead) has never seen such a state otherwise.
 """
 
 from __future__ import annotations
@@ -34,12 +40,13 @@ class RecoveryConfig:
     max_offset_m: float = 1.0
     max_rotation_rad: float = math.radians(10.0)
     return_s: float = 2.0  # the lateral error is gone after this long
+    max_speed_change_mps: float = 0.0  # speed perturbations: the ego this much faster or slower; 0 = off
     seed: int = 0
 
     def __post_init__(self):
         if not 0.0 <= self.fraction <= 1.0:
             raise ValueError(f"RecoveryConfig.fraction must be in [0, 1], got {self.fraction}")
-        if self.max_offset_m < 0 or self.max_rotation_rad < 0 or not self.return_s > 0:
+        if self.max_offset_m < 0 or self.max_rotation_rad < 0 or not self.return_s > 0 or self.max_speed_change_mps < 0:
             raise ValueError(f"bad RecoveryConfig: {self}")
 
 
@@ -87,7 +94,46 @@ def recovery_future(future: np.ndarray, now: np.ndarray, offset_m: float, rotati
     return out
 
 
-def draw_perturbation(config: RecoveryConfig, rng: np.random.Generator) -> tuple[float, float]:
-    """(offset_m, rotation_rad), each uniform within the configured bounds."""
-    return (float(rng.uniform(-config.max_offset_m, config.max_offset_m)),
-            float(rng.uniform(-config.max_rotation_rad, config.max_rotation_rad)))
+def perturb_speed_history(states: np.ndarray, change_mps: float, dt_s: float) -> np.ndarray:
+    """A history (H, 4) whose speeds change by ``change_mps`` (growing smoothly from nothing at the
+    oldest state; never below 0) and whose positions are rebuilt backwards from the last one along
+    its headings, so that they match the new speeds."""
+    out = np.array(states, dtype=float, copy=True)
+    h = len(out)
+    w = _smoothstep(np.arange(h) / max(h - 1, 1))
+    out[:, 3] = np.maximum(states[:, 3] + change_mps * w, 0.0)
+    for k in range(h - 1, 0, -1):
+        step = 0.5 * (out[k, 3] + out[k - 1, 3]) * dt_s
+        out[k - 1, 0] = out[k, 0] - step * np.cos(out[k, 2])
+        out[k - 1, 1] = out[k, 1] - step * np.sin(out[k, 2])
+    return out
+
+
+def speed_recovery_future(future: np.ndarray, now: np.ndarray, change_mps: float, return_s: float,
+                          dt_s: float) -> np.ndarray:
+    """The logged future (T, 4) of a car now at ``now`` (4,) driven instead by the same car
+    ``change_mps`` faster: its speed returns to the logged one over ``return_s`` (smoothstep), and it
+    moves along the logged path (straight on beyond its end) by the distance those speeds cover."""
+    t = dt_s * np.arange(1, len(future) + 1)
+    speed = np.maximum(future[:, 3] + change_mps * (1.0 - _smoothstep(t / return_s)), 0.0)
+    v0 = max(float(now[3]) + change_mps, 0.0)
+    s = np.cumsum(0.5 * (np.concatenate([[v0], speed[:-1]]) + speed) * dt_s)
+    path = np.concatenate([now[None, :3], future[:, :3]])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1))])
+    beyond = np.maximum(s - arc[-1], 0.0)
+    out = np.empty_like(np.asarray(future, dtype=float))
+    inside = np.minimum(s, arc[-1])
+    out[:, 0] = np.interp(inside, arc, path[:, 0]) + beyond * np.cos(path[-1, 2])
+    out[:, 1] = np.interp(inside, arc, path[:, 1]) + beyond * np.sin(path[-1, 2])
+    out[:, 2] = np.interp(inside, arc, np.unwrap(path[:, 2]))
+    out[:, 3] = speed
+    return out
+
+
+def draw_perturbation(config: RecoveryConfig, rng: np.random.Generator) -> tuple[float, float, float]:
+    """(offset_m, rotation_rad, speed_change_mps), each uniform within the configured bounds; the speed
+    change is drawn only when it is on, so that the other draws do not depend on that option."""
+    offset = float(rng.uniform(-config.max_offset_m, config.max_offset_m))
+    rotation = float(rng.uniform(-config.max_rotation_rad, config.max_rotation_rad))
+    speed = float(rng.uniform(-config.max_speed_change_mps, config.max_speed_change_mps)) if config.max_speed_change_mps else 0.0
+    return offset, rotation, speed

@@ -3,7 +3,14 @@ import math
 import numpy as np
 import pytest
 
-from planner.recovery import RecoveryConfig, draw_perturbation, perturb_history, recovery_future
+from planner.recovery import (
+    RecoveryConfig,
+    draw_perturbation,
+    perturb_history,
+    perturb_speed_history,
+    recovery_future,
+    speed_recovery_future,
+)
 from tests.planner.scenes import constant_history
 
 DT = 0.1
@@ -43,3 +50,27 @@ def test_perturbations_are_drawn_within_their_bounds():
     assert np.abs(draws[:, 0]).max() > 0.4
     with pytest.raises(ValueError):
         RecoveryConfig(fraction=1.5)
+
+
+@pytest.mark.parametrize("change", [-3.0, 2.0])
+def test_a_speed_perturbed_car_returns_to_the_logged_speed_along_the_logged_path(change):
+    hist = constant_history(20.0, -1.6, 0.0, 10.0)
+    fast = perturb_speed_history(hist, change, DT)
+    assert fast[-1, 3] == pytest.approx(10.0 + change) and fast[0, 3] == pytest.approx(10.0)
+    np.testing.assert_allclose(fast[-1, :3], hist[-1, :3])
+    # Positions match the speeds: each step is the mean speed times dt.
+    np.testing.assert_allclose(np.diff(fast[:, 0]), 0.5 * (fast[1:, 3] + fast[:-1, 3]) * DT, atol=1e-12)
+    back = speed_recovery_future(logged_future(), hist[-1], change, 2.0, DT)
+    assert back[0, 3] == pytest.approx(10.0 + change, abs=0.1)
+    np.testing.assert_allclose(back[20:, 3], 10.0)
+    np.testing.assert_allclose(back[:, 1:3], logged_future()[:, 1:3])  # along the logged path
+    np.testing.assert_allclose(np.diff(back[:, 0]), 0.5 * (back[1:, 3] + back[:-1, 3]) * DT, atol=1e-9)
+
+
+def test_the_speed_change_is_drawn_only_when_it_is_on():
+    off, on = RecoveryConfig(), RecoveryConfig(max_speed_change_mps=2.0)
+    a = [draw_perturbation(off, np.random.default_rng(1)) for _ in range(3)]
+    rng = np.random.default_rng(1)
+    b = [draw_perturbation(off, rng) for _ in range(2)]
+    assert a[0] == b[0] and a[0][2] == 0.0
+    assert abs(draw_perturbation(on, np.random.default_rng(1))[2]) <= 2.0
