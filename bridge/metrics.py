@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sumo_scenarios.geometry import boxes_offroad, boxes_overlap, make_boxes
+from sumo_scenarios.geometry import CONTACT_TOLERANCE_M, boxes_offroad, boxes_overlap, make_boxes
 from sumo_scenarios.route import Polyline
 
 STUCK_SPEED_MPS = 0.1
@@ -157,7 +157,7 @@ def distance_driven(trace: EpisodeTrace) -> float:
 
 
 RISK_CHUNK_ELEMENTS = 2_000_000
-"""Candidate-box x time comparisons per vectorised batch: bounds the memory of risk_factor."""
+"""Candidate-box comparisons per vectorised batch: bounds the memory of risk_factor."""
 
 
 def _near_pairs(trace: EpisodeTrace, cand: np.ndarray, future_xy: np.ndarray):
@@ -168,10 +168,14 @@ def _near_pairs(trace: EpisodeTrace, cand: np.ndarray, future_xy: np.ndarray):
     """
     lo, hi = np.fmin.reduce(future_xy, axis=2), np.fmax.reduce(future_xy, axis=2)  # (A, P, 2)
     c_lo, c_hi = cand[..., :2].min(axis=(1, 2)), cand[..., :2].max(axis=(1, 2))  # (P, 2)
-    reach = (np.hypot(*trace.ego_size) + np.hypot(*trace.agent_sizes.T).max()) / 2.0
     gap = np.maximum(lo - c_hi[None], c_lo[None] - hi).max(axis=-1)  # (A, P) box-to-box distance
-    a_idx, p_idx = np.nonzero(gap <= reach)
+    a_idx, p_idx = np.nonzero(gap <= _pair_reach(trace))
     return p_idx, a_idx
+
+
+def _pair_reach(trace: EpisodeTrace) -> float:
+    """Centre distance beyond which no ego box meets any agent box: the half diagonals of both."""
+    return (np.hypot(*trace.ego_size) + np.hypot(*trace.agent_sizes.T).max()) / 2.0
 
 
 def risk_factor(trace: EpisodeTrace) -> float:
@@ -195,13 +199,23 @@ def risk_factor(trace: EpisodeTrace) -> float:
         cand = np.stack([c for _, c in plans])  # (P, N, T, 4)
         boxes = make_boxes(*np.moveaxis(cand[..., :3], -1, 0), *trace.ego_size)  # (P, N, T, 5)
         future_steps = np.minimum(ks[:, None] + 1 + np.arange(t), steps)  # (P, T); S = past the end
-        p_idx, a_idx = _near_pairs(trace, cand, padded[:, future_steps, :2])
+        future_xy = padded[:, future_steps, :2]  # (A, P, T, 2)
+        p_idx, a_idx = _near_pairs(trace, cand, future_xy)
+        # Per step of each near pair: the agent against the bounding box of the plan's candidates
+        # at that step, so that only (plan, agent, step) triples that could touch build boxes.
+        c_lo, c_hi = cand[..., :2].min(axis=1), cand[..., :2].max(axis=1)  # (P, T, 2)
+        xy = future_xy[a_idx, p_idx]  # (Q, T, 2)
+        step_gap = np.maximum(xy - c_hi[p_idx], c_lo[p_idx] - xy).max(axis=-1)  # (Q, T), NaN: absent
+        reach = (np.hypot(*trace.ego_size) + np.hypot(*trace.agent_sizes[a_idx].T)) / 2.0 + CONTACT_TOLERANCE_M
+        q, s = np.nonzero(step_gap <= reach[:, None])
+        pp, aa, ss = p_idx[q], a_idx[q], s
         hit = np.zeros((len(plans), n), dtype=bool)
-        chunk = max(1, RISK_CHUNK_ELEMENTS // (n * t))
-        for lo in range(0, len(p_idx), chunk):
-            pp, aa = p_idx[lo: lo + chunk], a_idx[lo: lo + chunk]
-            future = padded[aa[:, None], future_steps[pp]]  # (Q, T, 5)
-            np.logical_or.at(hit, pp, boxes_overlap(boxes[pp], future[:, None]).any(axis=2))
+        chunk = max(1, RISK_CHUNK_ELEMENTS // n)
+        for lo in range(0, len(pp), chunk):
+            p, a, k = pp[lo: lo + chunk], aa[lo: lo + chunk], ss[lo: lo + chunk]
+            future = padded[a, future_steps[p, k]]  # (R, 5)
+            row, cand_idx = np.nonzero(boxes_overlap(boxes[p, :, k], future[:, None]))
+            hit[p[row], cand_idx] = True
         fractions.extend(hit.mean(axis=1))
     return float(np.mean(fractions))
 
