@@ -32,13 +32,16 @@ bench: $(STAMP)
 	$(BIN)/python bench/bridge_overhead.py; a=$$?; \
 	$(BIN)/python bench/planner_latency.py; b=$$?; \
 	$(BIN)/python bench/batch_scaling.py; c=$$?; \
-	test $$a -eq 0 -a $$b -eq 0 -a $$c -eq 0
+	$(BIN)/python bench/closed_loop_speed.py; d=$$?; \
+	test $$a -eq 0 -a $$b -eq 0 -a $$c -eq 0 -a $$d -eq 0
 
 # The paper's experiment: the four variants x SEEDS on the bundled training splits, one torch thread
 # per run so that `make -j2 train SEEDS="0 1 2 3 4"` runs two at a time and gives the same weights
 # as -j1. `make checkpoints` copies the seed-0 weights (without optimiser state) into the package.
-TRAIN_EPOCHS ?= 3
+TRAIN_EPOCHS ?= 4
 TRAIN_FLAGS ?=
+# Each run's best.pt is its best epoch in closed loop on these validation scenarios (issue 10).
+CLOSED_LOOP_FLAGS ?= --closed-loop ind:val:12,trafficjams:val:12 --closed-loop-every-epochs 1 --closed-loop-workers 1
 SEEDS ?= 0
 TRAIN_DIR := runs/train
 SAMPLES_DIR := runs/train/samples
@@ -52,7 +55,8 @@ train: $(TRAIN_RUNS)
 
 $(TRAIN_DIR)/%/best.pt: | scenarios
 	run=$*; $(BIN)/conplan train --variant $${run%-s*} --seed $${run##*-s} --data ind,trafficjams \
-	  --epochs $(TRAIN_EPOCHS) --threads 1 --samples-cache $(SAMPLES_DIR) --out $(TRAIN_DIR)/$* --quiet $(TRAIN_FLAGS)
+	  --epochs $(TRAIN_EPOCHS) --threads 1 --samples-cache $(SAMPLES_DIR) --out $(TRAIN_DIR)/$* --quiet \
+	  $(CLOSED_LOOP_FLAGS) $(TRAIN_FLAGS)
 
 # docs/results.md: every run of $(TRAIN_DIR) (the shipped checkpoints when empty), the rule-based
 # planners, ablations with the runs of make train-long and make train-dropout.

@@ -4,12 +4,16 @@
 (b) the full bridge (run_episode) with the expert ego and all metrics;
 (c) the same as (a) over TraCI's socket.
 
-Prints the wall times and the ratios, and exits non-zero when (b)/(a) exceeds the target.
+Prints the wall times and the ratios, and exits non-zero when (b)/(a) exceeds issue 11's target:
+1.15 on the I-80 replay, 1.5 on a tiny scenario (a sparse scene, where the bridge's fixed cost per
+step weighs most).
 
     python bench/bridge_overhead.py [--scenario ID] [--repeats 3]
 
 By default the recording is the real NGSIM I-80 traffic shipped with conplan (200 vehicles over 10 s),
-replayed whole: the per-agent work of a busy scene, where a bridge's overhead would show.
+replayed whole: the per-agent work of a busy scene, where a bridge's overhead would show; then
+``TINY_SCENARIO`` when the tiny family is built. ``--scenario`` measures one scenario (target 1.5 for
+a tiny one, 1.15 otherwise).
 """
 
 from __future__ import annotations
@@ -23,7 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-TARGET_BRIDGE_RATIO = 1.3
+TARGET_DENSE_RATIO = 1.15
+TARGET_TINY_RATIO = 1.5
+TINY_SCENARIO = "tiny-cross/v03_WN@3.0"
 
 
 def bare_replay(backend: str, recording, scenario, dt_s: float = 0.1) -> float:
@@ -90,20 +96,28 @@ def i80_replay(tmp: Path):
 
 def main(argv=None) -> int:
     from sumo_scenarios.catalog import resolve_scenario
+    from sumo_scenarios.errors import DataError
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default=None, help="a scenario id (default: the NGSIM I-80 recording, replayed whole)")
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
+    if args.scenario:
+        recording, scenario = resolve_scenario(args.scenario)
+        target = TARGET_TINY_RATIO if recording.meta.family == "tiny" else TARGET_DENSE_RATIO
+        return 0 if _measure(recording, scenario, args.repeats, target) else 1
     with tempfile.TemporaryDirectory(prefix="conplan-bench-") as tmp:
-        if args.scenario:
-            recording, scenario = resolve_scenario(args.scenario)
-        else:
-            recording, scenario = i80_replay(Path(tmp))
-        return _measure(recording, scenario, args.repeats)
+        ok = _measure(*i80_replay(Path(tmp)), args.repeats, TARGET_DENSE_RATIO)
+    try:
+        tiny = resolve_scenario(TINY_SCENARIO)
+    except DataError:
+        print(f"{TINY_SCENARIO}: not built (conplan scenarios build), skipped")
+    else:
+        ok &= _measure(*tiny, args.repeats, TARGET_TINY_RATIO)
+    return 0 if ok else 1
 
 
-def _measure(recording, scenario, repeats: int) -> int:
+def _measure(recording, scenario, repeats: int, target: float) -> bool:
     _ = recording.log, recording.roadmap  # loaded once, outside the timings
     times = {"a": [], "b": [], "c": []}
     for _ in range(repeats):  # interleaved, so that machine noise hits all three alike
@@ -118,9 +132,9 @@ def _measure(recording, scenario, repeats: int) -> int:
     print(f"  (b) full bridge + metrics    {med['b'] * 1e3:8.1f} ms")
     print(f"  (c) bare replay over TraCI   {med['c'] * 1e3:8.1f} ms")
     ratio = med["b"] / med["a"]
-    print(f"  (b)/(a) = {ratio:.2f}  (target <= {TARGET_BRIDGE_RATIO})")
+    print(f"  (b)/(a) = {ratio:.2f}  (target <= {target}): {'ok' if ratio <= target else 'MISSED'}")
     print(f"  (c)/(a) = {med['c'] / med['a']:.2f}  (what libsumo saves over the socket)")
-    return 0 if ratio <= TARGET_BRIDGE_RATIO else 1
+    return ratio <= target
 
 
 if __name__ == "__main__":

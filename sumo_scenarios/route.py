@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,11 +47,15 @@ class Polyline:
     def length_m(self) -> float:
         return float(self.s_m[-1])
 
+    @functools.cached_property
+    def line(self) -> shapely.LineString:
+        """The polyline as a shapely line, built once (planners project onto their route every step)."""
+        return shapely.LineString(self.xy)
+
     def project(self, xy) -> np.ndarray:
         """Arc length (m) of the nearest point of the polyline to each point (..., 2)."""
         pts = np.asarray(xy, dtype=float)
-        line = shapely.LineString(self.xy)
-        return shapely.line_locate_point(line, shapely.points(pts.reshape(-1, 2))).reshape(pts.shape[:-1])
+        return shapely.line_locate_point(self.line, shapely.points(pts.reshape(-1, 2))).reshape(pts.shape[:-1])
 
     def interpolate(self, s_m) -> np.ndarray:
         """Points (..., 2) at arc lengths ``s_m``; beyond the ends the end segments are extended."""
