@@ -33,6 +33,7 @@ from planner.kinematics import DEFAULT_LIMITS, BicycleLimits
 from planner.plan import Plan, selection_probabilities
 from planner.rules.constant_velocity import constant_velocity_states
 from planner.rules.idm import follow_paths, scene_obstacles, window_around
+from planner.rules.rollout_kernel import circle_pairs
 from planner.scene import HORIZON_S, Scene
 from sumo_scenarios.geometry import boxes_offroad, boxes_overlap
 
@@ -91,22 +92,19 @@ def _at_fault_contacts(ego: np.ndarray, ego_size: np.ndarray, agent_boxes: np.nd
 
     After nuPlan's at-fault rule: a standing ego, or an agent whose centre is behind the ego's rear
     (it drove into the ego from behind), does not count. Only the pairs whose circumscribed
-    circles meet go through the separating-axis test. J stacks several checks (the plan itself and
+    circles meet (found by a compiled loop) go through the separating-axis test. J stacks several checks (the plan itself and
     its time-to-collision projections) into one pass.
     """
-    agent_boxes = agent_boxes[:, None]  # (J, 1, T, A, 5)
-    rel = agent_boxes[..., :2] - ego[..., None, :2]  # (J, N, T, A, 2)
-    reach = (np.hypot(*ego_size) + np.hypot(agent_boxes[..., 3], agent_boxes[..., 4])) / 2.0  # (J, 1, T, A)
-    j, n, t, a = np.nonzero((rel**2).sum(-1) <= reach**2)
-    contact = np.zeros(rel.shape[:-1], dtype=bool)
+    j, n, t, a = circle_pairs(np.ascontiguousarray(ego), np.ascontiguousarray(agent_boxes), float(np.hypot(*ego_size)))
+    contact = np.zeros(ego.shape[:-1] + agent_boxes.shape[2:3], dtype=bool)
     if len(n):
         pose = ego[j, n, t]
         ego_boxes = np.concatenate([pose[:, :3], np.broadcast_to(ego_size, (len(n), 2))], axis=-1)
         cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-        offset = rel[j, n, t, a]
+        offset = agent_boxes[j, t, a, :2] - pose[:, :2]
         behind = offset[:, 0] * cos + offset[:, 1] * sin <= -ego_size[0] / 2.0
         standing = pose[:, 3] <= STOPPED_SPEED_MPS
-        contact[j, n, t, a] = boxes_overlap(ego_boxes, agent_boxes[j, 0, t, a]) & ~behind & ~standing
+        contact[j, n, t, a] = boxes_overlap(ego_boxes, agent_boxes[j, t, a]) & ~behind & ~standing
     return contact
 
 

@@ -133,3 +133,33 @@ def follow_kernel(table, s_m, xy, seg_dir, seg_len, spacing, state0, s0, d0, fol
             s, d = _project_point(x, y, lo, hi, s_m, xy, seg_dir, seg_len)
             s_trace[p, k + 1] = s
     return states, s_trace
+
+
+@njit(cache=True)
+def circle_pairs(ego, agent_boxes, ego_diag):
+    """(j, n, t, a) of the ego states (J, N, T, 4) and agent boxes (J, T, A, 5) whose circumscribed
+    circles meet (``pdm._at_fault_contacts``' broad phase; NaN boxes never do)."""
+    n_j, n_n, n_t = ego.shape[0], ego.shape[1], ego.shape[2]
+    n_a = agent_boxes.shape[2]
+    reach2 = np.empty((n_j, n_t, n_a))
+    for j in range(n_j):
+        for t in range(n_t):
+            for a in range(n_a):
+                r = (ego_diag + math.hypot(agent_boxes[j, t, a, 3], agent_boxes[j, t, a, 4])) / 2.0
+                reach2[j, t, a] = r**2
+    count = 0
+    for pass_ in range(2):
+        if pass_ == 1:
+            out = np.empty((4, count), dtype=np.int64)
+            count = 0
+        for j in range(n_j):
+            for n in range(n_n):
+                for t in range(n_t):
+                    ex, ey = ego[j, n, t, 0], ego[j, n, t, 1]
+                    for a in range(n_a):
+                        dx, dy = agent_boxes[j, t, a, 0] - ex, agent_boxes[j, t, a, 1] - ey
+                        if dx**2 + dy**2 <= reach2[j, t, a]:
+                            if pass_ == 1:
+                                out[0, count], out[1, count], out[2, count], out[3, count] = j, n, t, a
+                            count += 1
+    return out
