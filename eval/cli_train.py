@@ -34,7 +34,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
             recovery = replace(recovery, fraction=args.recovery_fraction)
         if args.recovery_speed is not None:
             recovery = replace(recovery, max_speed_change_mps=args.recovery_speed)
-        overrides["data"] = replace(data, recovery=recovery)
+        overrides["data_config"] = replace(data, recovery=recovery)
     closed_loop = None
     if args.closed_loop != "none":
         from eval.closed_loop_validation import ClosedLoopValidation

@@ -372,10 +372,11 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
 
 
 def train_from_cli(variant: str, seed: int, data: str, epochs: int, out_dir: str | Path,
-                   closed_loop: ClosedLoopValidator | None = None, **overrides) -> Path:
+                   closed_loop: ClosedLoopValidator | None = None, data_config: DataConfig | None = None,
+                   **overrides) -> Path:
     """``conplan train``: train on the train split of the comma-separated ``data`` families of the
-    scenario cache and validate on their val split. ``overrides`` set other TrainConfig fields, and
-    ``scenario_cache`` the cache to read scenarios from."""
+    scenario cache and validate on their val split. ``data_config`` and ``overrides`` set other
+    TrainConfig fields, and ``scenario_cache`` the cache to read scenarios from."""
     from sumo_scenarios.catalog import select_scenarios
 
     scenario_cache = overrides.pop("scenario_cache", None)
@@ -389,5 +390,7 @@ def train_from_cli(variant: str, seed: int, data: str, epochs: int, out_dir: str
             val_pairs += select_scenarios(f"{fam}:val", scenario_cache)
         except DataError:  # a family without a val split validates on nothing of its own
             continue
+    if data_config is not None:
+        overrides["data"] = data_config
     config = TrainConfig(out_dir=str(out_dir), variant=variant, seed=seed, epochs=epochs, **overrides)
     return train(config, train_pairs, val_pairs, closed_loop)
