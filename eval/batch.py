@@ -29,7 +29,7 @@ from typing import Any
 
 import pandas as pd
 
-from bridge.session import STEP_S
+from bridge.session import CAR_FOLLOW_MODEL, STEP_S
 from bridge.traffic import TRAFFIC_MODES as _TRAFFIC
 from eval.cli_args import MAX_SEED
 from eval.store import EpisodeSteps, ResultsStore
@@ -227,6 +227,8 @@ class EpisodeSpec:
     replan_period_s: float = STEP_S
     time_limit_s: float | None = DEFAULT_TIME_LIMIT_S
     keep_steps: bool = False
+    car_follow_model: str = CAR_FOLLOW_MODEL
+    lateral_resolution_m: float | None = None
 
     def identifiers(self) -> dict:
         return {"key": self.key, "scenario_id": self.scenario_id, "recording_id": self.recording_id,
@@ -254,6 +256,8 @@ class BatchConfig:
     replan_period_s: float = STEP_S
     keep_steps: bool = False
     cache: str | None = None
+    car_follow_model: str = CAR_FOLLOW_MODEL
+    lateral_resolution_m: float | None = None
 
     def __post_init__(self):
         if not self.planners:
@@ -286,7 +290,8 @@ def episode_specs(config: BatchConfig) -> list[EpisodeSpec]:
                     scenario_id=sc.id, recording_id=rec.meta.id, family=rec.meta.family, split=sc.split,
                     planner=p, traffic=traffic, seed=seed, cache=str(root),
                     replan_period_s=config.replan_period_s, time_limit_s=config.time_limit_s,
-                    keep_steps=config.keep_steps)
+                    keep_steps=config.keep_steps, car_follow_model=config.car_follow_model,
+                    lateral_resolution_m=config.lateral_resolution_m)
         for rec, sc in pairs for p in config.planners for traffic in config.traffic for seed in config.seeds
     ]
     keys: dict[str, EpisodeSpec] = {}
@@ -348,7 +353,8 @@ def _run_spec(spec: EpisodeSpec) -> EpisodeOutcome:
     inner = spec.planner.make()
     planner = _TimedPlanner(inner, spec.planner.label)
     config = EpisodeConfig(traffic=spec.traffic, seed=spec.seed, replan_period_s=spec.replan_period_s,
-                           keep_trace=spec.keep_steps, time_limit_s=spec.time_limit_s)
+                           keep_trace=spec.keep_steps, time_limit_s=spec.time_limit_s,
+                           car_follow_model=spec.car_follow_model, lateral_resolution_m=spec.lateral_resolution_m)
     result = run_episode(recording, scenario, planner, config)
     row = {**spec.identifiers(), "status": "ok", "error_type": "", "error": "",
            "variant": str(getattr(inner, "variant", "")), **result.row()}
@@ -644,10 +650,13 @@ class RunOptions:
 def _check_resumable(store: ResultsStore, config: BatchConfig, finished: dict) -> None:
     if not finished:
         return
-    before = store.read_config().get("batch", {}).get("replan_period_s", config.replan_period_s)
-    if before != config.replan_period_s:  # it changes every result: the old and new rows would not compare
-        raise DataError(store.config_path, "batch.replan_period_s", "the same replan period to resume",
-                        f"{before} before, {config.replan_period_s} now")
+    batch = store.read_config().get("batch", {})
+    # Each changes every result: the old and new rows would not compare.
+    for name, what in (("replan_period_s", "replan period"), ("car_follow_model", "car-following model"),
+                       ("lateral_resolution_m", "lateral resolution")):
+        before, now = batch.get(name, getattr(BatchConfig, name)), getattr(config, name)
+        if before != now:
+            raise DataError(store.config_path, f"batch.{name}", f"the same {what} to resume", f"{before} before, {now} now")
 
 
 def _other_checkpoint(before: dict | None, spec: EpisodeSpec) -> bool:

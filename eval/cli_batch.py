@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from bridge.session import CAR_FOLLOW_MODEL, CAR_FOLLOW_MODELS
 from eval import cli_args
 
 
@@ -39,6 +40,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         seeds=parse_seeds(args.seeds),
         time_limit_s=time_limit_s if time_limit_s > 0 else None,
         replan_period_s=args.replan_period,
+        car_follow_model=args.car_follow_model,
+        lateral_resolution_m=args.lateral_resolution,
         keep_steps=args.steps,
         cache=str(args.cache) if args.cache is not None else None,
     )
@@ -147,6 +150,10 @@ def register(sub) -> None:
                     help="checkpoint of planner learned:NAME (repeatable)")
     ev.add_argument("--replan-period", type=cli_args.replan_period, default=0.1,
                     help="seconds between plans (multiple of 0.1)")
+    ev.add_argument("--car-follow-model", choices=CAR_FOLLOW_MODELS, default=CAR_FOLLOW_MODEL,
+                    help=f"SUMO's model of the released drivers (default {CAR_FOLLOW_MODEL})")
+    ev.add_argument("--lateral-resolution", type=cli_args.positive, default=None,
+                    help="metres: SUMO's sublane model, so that its drivers see lateral positions in a lane")
     ev.add_argument("--steps", action="store_true", help="also store per-step records and plans (for render)")
     ev.set_defaults(func=_cmd_eval)
 

@@ -172,6 +172,17 @@ def test_resume_reruns_the_episodes_of_a_checkpoint_that_changed(tiny_cache, tmp
     assert idm_file.stat().st_mtime_ns == idm_mtime  # the rule-based planner's episode was kept
 
 
+@pytest.mark.sumo
+def test_resume_refuses_another_car_following_model(tiny_cache, tmp_path):
+    def config(model: str) -> BatchConfig:
+        return BatchConfig(scenarios="tiny-cross/v00_WE@1.0", traffic=("reactive",), cache=str(tiny_cache),
+                           planners=parse_planners("expert"), car_follow_model=model)
+
+    run_batch(config("IDM"), tmp_path / "out", RunOptions(progress=False))
+    with pytest.raises(DataError, match="batch.car_follow_model"):
+        run_batch(config("Krauss"), tmp_path / "out", RunOptions(resume=True, progress=False))
+
+
 def _copy_recording(src: Path, dst: Path, new_id: str) -> None:
     """The recording at ``src`` under a new recording id (and scenario ids) at ``dst``."""
     shutil.copytree(src, dst)
