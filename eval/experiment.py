@@ -193,12 +193,16 @@ def run_ablations(config: ExperimentConfig, checkpoints: dict[str, Path], main_r
 
 
 def _training(checkpoint: Path) -> str:
-    """How a run was trained, where the ablations differ: its epochs and ego-history dropout."""
+    """How a run was trained, where the ablations differ: its epochs, ego-history dropout, label
+    scheme and speed perturbations."""
     from planner.checkpoint import load_checkpoint
 
     tc = load_checkpoint(checkpoint)["train_config"]
     dropout = float(tc.get("ego_history_dropout", 0.0))
-    return f"{tc['epochs']} epochs" + (f", ego-history dropout {dropout:g}" if dropout else "")
+    speed = float(tc.get("data", {}).get("recovery", {}).get("max_speed_change_mps", 0.0))
+    return (f"{tc['epochs']} epochs" + (f", ego-history dropout {dropout:g}" if dropout else "")
+            + (f", {tc['labels']} labels" if tc.get("labels", "paper") != "all" else "")
+            + (f", speed perturbations +-{speed:g} m/s" if speed else ""))
 
 
 # --------------------------------------------------------------------------------------- open loop
@@ -342,7 +346,9 @@ def command_line(config: ExperimentConfig) -> str:
 
 
 def training_markdown(checkpoints: dict[str, Path]) -> str:
-    """One row per checkpoint: its epoch and the validation metrics it was kept for."""
+    """One row per checkpoint: its epoch and the validation metrics it was kept for, in closed loop
+    (when the run validated so) and open loop, and the epoch the open-loop score would have kept
+    (its ``best_open_loop.pt`` beside it)."""
     from planner.checkpoint import load_checkpoint
 
     def num(metrics: dict, key: str, digits: int) -> str:
@@ -354,11 +360,15 @@ def training_markdown(checkpoints: dict[str, Path]) -> str:
         ck = load_checkpoint(path)
         m = ck.get("metrics", {})
         epochs = ck.get("train_config", {}).get("epochs", "?")
-        cells.append([name, f"{int(ck.get('epoch', -1)) + 1} of {epochs}", num(m, "train_loss", 3),
+        open_loop = Path(path).with_name("best_open_loop.pt")
+        open_epoch = f"{int(load_checkpoint(open_loop).get('epoch', -1)) + 1}" if open_loop.is_file() else "-"
+        cells.append([name, f"{int(ck.get('epoch', -1)) + 1} of {epochs}", open_epoch,
+                      num(m, "closed_loop_success", 2), num(m, "closed_loop_score", 2), num(m, "train_loss", 3),
                       num(m, "val_ade_m", 2), num(m, "val_min_ade_m", 2), num(m, "val_selected_violation_rate", 3),
                       num(m, "val_constraint_auroc", 3), num(m, "train_samples_per_s", 0)])
-    headers = ["Run", "Best epoch", "Train loss", "Val ADE (m)", "Val minADE (m)", "Val chosen violates",
-               "Val constraint AUROC", "Train samples/s"]
+    headers = ["Run", "Best epoch", "Open-loop best epoch", "Val closed-loop success", "Val closed-loop score",
+               "Train loss", "Val ADE (m)", "Val minADE (m)", "Val chosen violates", "Val constraint AUROC",
+               "Train samples/s"]
     return markdown_table(headers, cells)
 
 

@@ -67,4 +67,4 @@ def test_the_training_table_shows_each_checkpoints_epoch_and_validation_metrics(
         model, "baseline", DataConfig(), epoch=1, train_config={"epochs": 3},
         metrics={"train_loss": 0.5, "val_ade_m": 1.234, "val_constraint_auroc": float("nan")}))
     lines = training_markdown({"baseline-s0": path}).splitlines()
-    assert lines[2] == "| baseline-s0 | 2 of 3 | 0.500 | 1.23 | - | - | - | - |"
+    assert lines[2] == "| baseline-s0 | 2 of 3 | - | - | - | 0.500 | 1.23 | - | - | - | - |"
