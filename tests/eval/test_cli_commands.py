@@ -65,3 +65,26 @@ def test_convert_ind_writes_a_recording_and_prints_the_map_quality(tiny_net, tmp
     assert "inside" in printed and str(out) in printed
     rec = load_recording(out)
     assert rec.meta.split == "val" and rec.log["agent_id"].nunique() == len(standard_ind_tracks())
+
+
+def test_train_options_reach_the_training_configuration(tmp_path, monkeypatch):
+    import planner.train
+    from eval.cli import main
+    from eval.closed_loop_validation import ClosedLoopValidation
+
+    seen = {}
+
+    def fake(variant, seed, data, epochs, out_dir, closed_loop=None, data_config=None, **overrides):
+        seen.update(variant=variant, data=data, closed_loop=closed_loop, data_config=data_config, **overrides)
+        return tmp_path / "best.pt"
+
+    monkeypatch.setattr(planner.train, "train_from_cli", fake)
+    args = ["train", "--variant", "collision", "--data", "ind,trafficjams", "--out", str(tmp_path / "run"),
+            "--recovery-fraction", "0.3", "--recovery-speed", "2", "--labels", "paper", "--no-oversample"]
+    assert main(args) == 0
+    recovery = seen["data_config"].recovery
+    assert (recovery.fraction, recovery.max_speed_change_mps) == (0.3, 2.0)
+    assert seen["labels"] == "paper" and seen["oversample"] is False
+    assert isinstance(seen["closed_loop"], ClosedLoopValidation)
+    assert main(args[:5] + ["--out", str(tmp_path / "run2"), "--closed-loop", "none"]) == 0
+    assert seen["closed_loop"] is None
