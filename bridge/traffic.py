@@ -9,9 +9,10 @@ extends its agents' routes), so that SUMO removes a vehicle only where the net t
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 
 from sumo_scenarios.log import VEHICLE_KINDS
 from sumo_scenarios.roadmap import RoadMap
@@ -20,8 +21,8 @@ from sumo_scenarios.sumo_frame import centre_to_front
 
 ROUTE_EXTENSION_M = 300.0
 """How far past the end of its log a vehicle's route goes on along the lane graph (straightest successor)."""
-ON_ROUTE_RADIUS_M = 1.0
-"""A front bumper within this distance of a route lane's centre line is on that lane."""
+ON_ROUTE_MARGIN_M = 0.5
+"""A front bumper up to this far outside a route lane's edges is still on that lane."""
 PARKED_SPEED_MPS = 0.5
 """A vehicle never faster than this over its whole log is parked: it stays replayed."""
 
@@ -70,10 +71,23 @@ class Route:
     and the junction lanes that connect one of its edges to the next (``junction_lanes``);
     ``ends_net`` when it ends where the net does (no road goes on from its last edge)."""
 
+    roadmap: RoadMap = field(repr=False)
     edges: tuple[str, ...]
     edge_lanes: frozenset[str]
     junction_lanes: frozenset[str]
     ends_net: bool = False
+
+    @functools.cached_property
+    def areas(self) -> tuple[shapely.Geometry, shapely.Geometry]:
+        """The route's edge lanes and junction lanes as prepared areas, each lane widened by
+        ON_ROUTE_MARGIN_M (built on first use: only the ghosts held on their route need them)."""
+        out = []
+        for lanes in (self.edge_lanes, self.junction_lanes):
+            polygons = [self.roadmap.lanes[lane].polygon() for lane in sorted(lanes)]
+            area = shapely.buffer(shapely.union_all(polygons), ON_ROUTE_MARGIN_M) if polygons else shapely.Polygon()
+            shapely.prepare(area)
+            out.append(area)
+        return out[0], out[1]
 
 
 @functools.lru_cache(maxsize=16)
@@ -128,7 +142,7 @@ def route_from_lanes(roadmap: RoadMap, lanes: tuple[str, ...]) -> Route:
     """The route of a matched lane sequence: its normal edges, the edge before a junction lane it starts
     on, and ROUTE_EXTENSION_M more along the lane graph past its last lane (empty for no lanes)."""
     if not lanes:
-        return Route((), frozenset(), frozenset())
+        return Route(roadmap, (), frozenset(), frozenset())
     ends = _junction_ends(roadmap)
     edges = [roadmap.lanes[lane].edge_id for lane in lanes if not roadmap.lanes[lane].internal]
     if roadmap.lanes[lanes[0]].internal and lanes[0] in ends:
@@ -152,7 +166,7 @@ def route_from_lanes(roadmap: RoadMap, lanes: tuple[str, ...]) -> Route:
     edge_set = set(edges)
     edge_lanes = frozenset(lane.id for lane in roadmap.lanes.values() if not lane.internal and lane.edge_id in edge_set)
     junction_lanes = frozenset(lane for lane, pair in ends.items() if pair in pairs)
-    return Route(tuple(edges), edge_lanes, junction_lanes, ends_net)
+    return Route(roadmap, tuple(edges), edge_lanes, junction_lanes, ends_net)
 
 
 _ROUTES: dict[tuple[str, int, str, float], Route] = {}
@@ -179,15 +193,15 @@ def desired_speed_mps(recording, agent_id: str, dt_s: float) -> float:
     return float(tracks.states[a, tracks.valid[a], 3].max())
 
 
-def placement(roadmap: RoadMap, route: Route, state: np.ndarray, length_m: float) -> str:
+def placement(route: Route, state: np.ndarray, length_m: float) -> str:
     """Where a vehicle at box-centre ``state`` is with respect to its route, judged at its front bumper
     (the point SUMO maps): "edge" (on a lane of a route edge), "junction" (on a junction lane between
-    two route edges) or "off"."""
+    two route edges) or "off"; "on" with a margin of ON_ROUTE_MARGIN_M."""
     fx, fy = centre_to_front(state[0], state[1], state[2], length_m)
-    near = {lane.id for lane in roadmap.lanes_near(float(fx), float(fy), ON_ROUTE_RADIUS_M)}
-    if near & route.edge_lanes:
+    edge_area, junction_area = route.areas
+    if shapely.contains_xy(edge_area, fx, fy):
         return "edge"
-    if near & route.junction_lanes:
+    if shapely.contains_xy(junction_area, fx, fy):
         return "junction"
     return "off"
 

@@ -31,6 +31,6 @@ def test_a_route_goes_on_straight_past_the_log_to_where_the_net_ends(roadmap):
 def test_placement_on_an_edge_in_the_junction_and_off_the_route(roadmap, eastbound_lane_y, southbound_lane_x):
     route = route_from_lanes(roadmap, ("W2C_0",))
     east = 0.0
-    assert placement(roadmap, route, np.array([-60.0, eastbound_lane_y, east, 8.0]), 4.5) == "edge"
-    assert placement(roadmap, route, np.array([-2.25, eastbound_lane_y, east, 8.0]), 4.5) == "junction"
-    assert placement(roadmap, route, np.array([southbound_lane_x, 60.0, -np.pi / 2, 8.0]), 4.5) == "off"
+    assert placement(route, np.array([-60.0, eastbound_lane_y, east, 8.0]), 4.5) == "edge"
+    assert placement(route, np.array([-2.25, eastbound_lane_y, east, 8.0]), 4.5) == "junction"
+    assert placement(route, np.array([southbound_lane_x, 60.0, -np.pi / 2, 8.0]), 4.5) == "off"
