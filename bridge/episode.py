@@ -229,10 +229,10 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
             ghosts = in_sumo & ~released
             routed = np.flatnonzero(ghosts & (candidate | (np.arange(n) == ego)))
             replayed = np.flatnonzero(ghosts & ~candidate & (np.arange(n) != ego))
-            actors.move([ids[a] for a in replayed], tracks.states[replayed, k])
             routed_states = np.stack([ego_state if a == ego else tracks.states[a, k] for a in routed]) if len(routed) else np.zeros((0, 4))
             where = [placement(routes[a], s, tracks.sizes[a, 0]) for a, s in zip(routed, routed_states, strict=True)]
-            actors.move([ids[a] for a in routed], routed_states, on_route=np.array([w == "junction" for w in where], dtype=bool))
+            actors.move([ids[a] for a in (*replayed, *routed)], np.concatenate([tracks.states[replayed, k], routed_states]),
+                        on_route=np.array([False] * len(replayed) + [w == "junction" for w in where], dtype=bool))
             api.simulationStep()
             read_ids, read_states = actors.read()
             rows = np.array([index[agent_id] for agent_id in read_ids], dtype=int)
