@@ -292,9 +292,12 @@ def results_markdown(rows: pd.DataFrame, config: ExperimentConfig, checkpoints: 
         "",
         "### Training runs",
         "",
-        "Each checkpoint is its run's best epoch by the validation score (ADE of the chosen trajectory plus "
-        "5 m times the share of validation scenes whose chosen trajectory collides, leaves the map or is stuck); "
-        "samples/s depend on what else ran on the machine.",
+        "Each checkpoint is its run's `best.pt`: the best epoch in closed loop on the validation scenarios "
+        "(success - 0.5 x (at-fault collision + off-road + stuck) rates) where the run validated in closed "
+        "loop, else the best by the open-loop score (ADE of the chosen trajectory plus 5 m times the share of "
+        "validation scenes whose chosen trajectory collides, leaves the map or is stuck), which is also the "
+        "open-loop best epoch column; validation figures are those of the kept epoch; samples/s depend on "
+        "what else ran on the machine.",
         "",
         training_markdown(checkpoints),
         "",
