@@ -231,7 +231,7 @@ def closed_loop_auroc(checkpoint: Path, scenarios: str, cache: str | None) -> di
         "closed_loop_episodes": float(len(pairs)),
         "constraint_auroc_closed_loop_on_road": auroc(1.0 - np.asarray(c_on), np.asarray(y_on, dtype=np.int64)),
         "constraint_auroc_closed_loop_off_road": auroc(1.0 - np.asarray(c_off), np.asarray(y_off, dtype=np.int64)),
-        "closed_loop_plans_off_road_share": len(c_off) and float(len(y_off) / max(len(y_on) + len(y_off), 1)),
+        "closed_loop_plans_off_road_share": float(len(y_off) / max(len(y_on) + len(y_off), 1)),
     }
 
 

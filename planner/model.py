@@ -303,8 +303,9 @@ class ConstraintPlanner(nn.Module):
         if cfg.control_basis:
             # The polynomial starts at the current controls (clipped to the limits); the squashed
             # coefficients keep every value inside them (a Bernstein polynomial stays in the hull).
-            now = inp.ego_controls.clamp(torch.tensor([-cfg.limits.max_decel_mps2, -cfg.limits.max_yaw_rate_radps]),
-                                         torch.tensor([cfg.limits.max_accel_mps2, cfg.limits.max_yaw_rate_radps]))
+            lo = inp.ego_controls.new_tensor([-cfg.limits.max_decel_mps2, -cfg.limits.max_yaw_rate_radps])
+            hi = inp.ego_controls.new_tensor([cfg.limits.max_accel_mps2, cfg.limits.max_yaw_rate_radps])
+            now = inp.ego_controls.clamp(lo, hi)
             accel = torch.cat([now[:, None, None, 0].expand(-1, m, 1), accel], dim=-1) @ self.basis
             yaw_rate = torch.cat([now[:, None, None, 1].expand(-1, m, 1), yaw_rate], dim=-1) @ self.basis
         state0 = torch.zeros(emb.shape[0], 1, 4, dtype=emb.dtype, device=emb.device)

@@ -1,0 +1,69 @@
+import math
+
+import numpy as np
+import pytest
+
+from eval.diagnose import _path_errors, _reachable, diagnosis_table, stopped_car_figures, verdicts
+from planner.kinematics import DEFAULT_LIMITS
+from planner.plan import Plan
+
+
+def test_reachable_targets_lie_between_full_braking_and_full_acceleration():
+    # 10 m/s over 3 s: braking at 6 m/s^2 stops after 8.3 m; full throttle covers 43.5 m.
+    got = _reachable(np.array([5.0, 10.0, 43.0, 50.0]), 10.0, 3.0, DEFAULT_LIMITS)
+    assert got.tolist() == [False, True, True, False]
+
+
+def test_path_errors_are_heading_and_lateral_offset_from_the_nearest_logged_point():
+    path = np.stack([np.arange(10.0), np.zeros(10), np.zeros(10), np.ones(10)], axis=1)
+    heading, lateral = _path_errors(np.array([5.2, -0.5, 0.1, 1.0]), path)
+    assert heading == pytest.approx(math.degrees(0.1)) and lateral == pytest.approx(0.5)
+
+
+class Straight:
+    """Plans at constant speed along +x, or stops within 2 m when ``stops``."""
+
+    def __init__(self, stops: bool):
+        self.stops = stops
+
+    def plan(self, scene):
+        x, y, _, v = scene.ego_now
+        t = 0.1 * np.arange(1, 31)
+        dx = np.minimum(v * t, 2.0) if self.stops else v * t
+        return Plan.single(np.stack([x + dx, np.full(30, y), np.zeros(30), np.full(30, v)], axis=1))
+
+
+def test_the_stopped_car_figure_tells_a_plan_that_stops_from_one_that_drives_through():
+    assert stopped_car_figures(Straight(stops=True))["stopped_car_stops"] == 1.0
+    through = stopped_car_figures(Straight(stops=False))
+    assert through["stopped_car_stops"] == 0.0 and through["stopped_car_min_gap_m"] < 0
+
+
+def test_verdicts_and_table_name_each_bound():
+    good = {"first_yaw_rate_bias_radps": -0.01, "recovery_heading_deg": 1.5, "recovery_offset_m": 0.2,
+            "departure_rate": 0.9, "endpoint_gap_m": 0.8, "stopped_car_stops": 1.0}
+    bad = {**good, "recovery_offset_m": 0.4, "stopped_car_stops": 0.5}
+    assert all(verdicts(good).values())
+    assert [k for k, ok in verdicts(bad).items() if not ok] == ["recovery offset <= 0.3 m", "stops before the stopped car"]
+    table = diagnosis_table({"a": good, "b": bad}).splitlines()
+    assert table[0] == "| figure | a | b |" and "| recovery offset <= 0.3 m | yes | **no** |" in table
+
+
+@pytest.mark.sumo
+def test_every_logged_figure_is_measured_on_the_tiny_recording(tmp_path, tiny_recording):
+    import torch
+
+    from eval.diagnose import logged_figures
+    from planner.checkpoint import planner_payload, save_checkpoint
+    from planner.dataset import DataConfig
+    from planner.learned import LearnedPlanner
+    from planner.model import ConstraintPlanner, ModelConfig
+
+    torch.manual_seed(0)
+    path = save_checkpoint(tmp_path / "c.pt", planner_payload(ConstraintPlanner(ModelConfig()), "collision", DataConfig()))
+    planner = LearnedPlanner(path)
+    figures = logged_figures(planner, [(tiny_recording, sc) for sc in tiny_recording.scenarios[:3]], planner.data_config)
+    assert figures["straight_scenes"] > 0
+    assert figures["recovery_plans"] <= 4 * figures["straight_scenes"]  # four perturbations of the fast ones
+    assert 0.0 <= figures["reward_top_is_nearest"] <= 1.0 and figures["endpoint_gap_m"] >= 0.0
+    assert 0.0 <= figures["constraint_auroc_logged"] <= 1.0
