@@ -185,26 +185,29 @@ class GlobalGraph(nn.Module):
         return attn @ self.v(x), attn
 
 
+def greedy_keep(close: np.ndarray) -> np.ndarray:
+    """(K,) which of K items, taken in order, are not ``close`` ((K, K) bool) to an earlier kept one:
+    the greedy suppression of NMS and of repeated candidates."""
+    keep = np.zeros(len(close), dtype=bool)
+    blocked = np.zeros(len(close), dtype=bool)
+    for i in range(len(close)):
+        if not blocked[i]:
+            keep[i] = True
+            blocked |= close[i]
+    return keep
+
+
 def nms_select(points: np.ndarray, scores: np.ndarray, m: int, threshold_m: float) -> np.ndarray:
     """Indices of up to ``m`` points by descending score, skipping any within ``threshold_m`` of one
     already chosen; when fewer than ``m`` survive, the best suppressed ones fill up."""
     order = np.argsort(-scores, kind="stable")
-    k = len(order)
-    if k <= m:
+    if len(order) <= m:
         return order
-    d2 = ((points[:, None, :] - points[None, :, :]) ** 2).sum(-1) < threshold_m * threshold_m
-    suppressed = np.zeros(k, dtype=bool)
-    chosen: list[int] = []
-    for i in order:
-        if suppressed[i]:
-            continue
-        chosen.append(int(i))
-        if len(chosen) == m:
-            return np.asarray(chosen)
-        suppressed |= d2[i]
-    taken = set(chosen)
-    rest = [int(i) for i in order if int(i) not in taken]
-    return np.asarray(chosen + rest[: m - len(chosen)])
+    ranked = points[order]
+    close = ((ranked[:, None, :] - ranked[None, :, :]) ** 2).sum(-1) < threshold_m * threshold_m
+    keep = greedy_keep(close)
+    chosen = order[keep][:m]
+    return np.concatenate([chosen, order[~keep][: m - len(chosen)]])
 
 
 def bernstein_basis(degree: int, steps: int) -> torch.Tensor:
@@ -222,11 +225,10 @@ def distinct_candidates(trajectories: torch.Tensor, mask: torch.Tensor, threshol
         return mask
     xy = trajectories[..., :2].detach()
     gap = torch.linalg.norm(xy[:, :, None] - xy[:, None, :], dim=-1).amax(dim=-1)  # (B, N, N)
-    close = gap < threshold_m
-    keep = mask.clone()
-    for i in range(1, xy.shape[1]):
-        keep[:, i] &= ~(close[:, i, :i] & keep[:, :i]).any(dim=1)
-    return keep
+    real = mask.cpu().numpy()
+    close = (gap < threshold_m).cpu().numpy() & real[:, :, None] & real[:, None, :]
+    keep = np.stack([greedy_keep(c) for c in close]) & real
+    return torch.from_numpy(keep).to(mask.device)
 
 
 def selection_probabilities(rewards: torch.Tensor, constraints: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
