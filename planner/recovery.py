@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sumo_scenarios.geometry import hermite_to_zero
+
 MIN_SPEED_MPS = 2.0
 
 
@@ -82,9 +84,8 @@ def recovery_future(future: np.ndarray, now: np.ndarray, offset_m: float, rotati
     d0, v0 = offset_m, float(now[3]) * math.tan(rotation_rad)
     tau = np.minimum(t, r)
     # Cubic Hermite on [0, r]: value d0 -> 0, slope v0 -> 0.
-    u = tau / r
-    d = d0 * (2 * u**3 - 3 * u**2 + 1) + v0 * r * (u**3 - 2 * u**2 + u)
-    d_dot = (d0 * (6 * u**2 - 6 * u) + v0 * r * (3 * u**2 - 4 * u + 1)) / r
+    d, d_du, _ = hermite_to_zero(tau / r, d0, v0 * r)
+    d_dot = d_du / r
     d, d_dot = np.where(t < r, d, 0.0), np.where(t < r, d_dot, 0.0)
     heading = future[:, 2]
     out = np.array(future, dtype=float, copy=True)

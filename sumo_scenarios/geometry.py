@@ -115,6 +115,16 @@ def boxes_offroad(area, boxes: np.ndarray, threshold_m: float = OFFROAD_THRESHOL
     return (outside_distance(area, box_corners(boxes)) > threshold_m).any(axis=-1)
 
 
+def hermite_to_zero(u, value, slope):
+    """The cubic that leaves ``value`` with ``slope`` (per unit of u) at u = 0 and reaches 0 with slope
+    0 at u = 1, at u in [0, 1]: its value and first and second derivatives in u (lateral blends back
+    onto a path). The inputs broadcast."""
+    h = value * (2 * u**3 - 3 * u**2 + 1) + slope * (u**3 - 2 * u**2 + u)
+    dh = value * (6 * u**2 - 6 * u) + slope * (3 * u**2 - 4 * u + 1)
+    ddh = value * (12 * u - 6) + slope * (6 * u - 4)
+    return h, dh, ddh
+
+
 def wrap_angle(angle_rad):
     """Angles wrapped to [-pi, pi)."""
     return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi

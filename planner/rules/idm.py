@@ -35,7 +35,7 @@ from planner.kinematics import DEFAULT_LIMITS, BicycleLimits
 from planner.plan import Plan
 from planner.rules.rollout_kernel import follow_kernel, limits_array, project_points
 from planner.scene import HORIZON_S, Scene
-from sumo_scenarios.geometry import box_corners, wrap_angle
+from sumo_scenarios.geometry import box_corners, hermite_to_zero, wrap_angle
 from sumo_scenarios.route import Polyline
 
 IDM_HEADWAY_S = 1.5
@@ -236,9 +236,10 @@ def _reference_table(window: PathWindow, state0: np.ndarray, s0_m: float, d0_m: 
     shift = (d0_m - offsets)[:, None]  # (N, 1) what the blend removes
     u = np.clip((window.s_m - s0_m) / blend_m, 0.0, 1.0)  # (P,)
     inside = window.s_m - s0_m < blend_m
-    ref = offsets[:, None] + shift * (2 * u**3 - 3 * u**2 + 1) + tangent * (u**3 - 2 * u**2 + u)
-    slope = (shift * (6 * u**2 - 6 * u) + tangent * (3 * u**2 - 4 * u + 1)) / blend_m
-    curvature = np.where(inside, (shift * (12 * u - 6) + tangent * (6 * u - 4)) / blend_m**2, 0.0)
+    blend, d_blend, dd_blend = hermite_to_zero(u, shift, tangent)
+    ref = offsets[:, None] + blend
+    slope = d_blend / blend_m
+    curvature = np.where(inside, dd_blend / blend_m**2, 0.0)
     heading = window.heading_rad + np.arctan(slope)
     desired = fractions[:, None] * window.desired_speed_mps
     return np.stack([ref, heading, window.curvature_1pm + curvature, desired], axis=-1)

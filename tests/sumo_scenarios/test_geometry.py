@@ -78,3 +78,11 @@ def test_corner_outside_the_road(out_m, offroad):
 def test_signed_distance_is_negative_inside():
     d = signed_distance(ROAD, np.array([[0.0, 0.0], [0.0, 4.0]]))
     np.testing.assert_allclose(d, [-3.5, 0.5])
+
+
+def test_the_hermite_blend_leaves_its_value_and_slope_and_ends_flat_at_zero():
+    from sumo_scenarios.geometry import hermite_to_zero
+
+    h, dh, _ = hermite_to_zero(np.array([0.0, 1.0]), 2.0, 0.5)
+    np.testing.assert_allclose(h, [2.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(dh, [0.5, 0.0], atol=1e-12)
