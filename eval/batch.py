@@ -47,34 +47,42 @@ BACKENDS = ("sequential", "process", "ray")
 MAX_SEEDS = 10_000
 """Seeds of one range: more episodes than any batch runs, few enough to list."""
 _SAFE_KEY_CHARS = re.compile(r"[^A-Za-z0-9._@=+-]")
-_PLANNER_SPEC = re.compile(r"^(?P<name>[a-z][a-z-]*)(?::(?P<ref>[A-Za-z0-9_.+-]+))?(?:\((?P<options>[^()]*)\))?$")
-PLANNER_SPEC_HELP = ("NAME, NAME(OPTION=VALUE,...) or learned:CHECKPOINT_NAME (with --checkpoint "
-                     "CHECKPOINT_NAME=PATH); e.g. pdm, idm(target_speed_mps=10), learned:full")
+_PLANNER_SPEC = re.compile(r"^(?P<name>[A-Za-z_][\w.-]*)(?::(?P<ref>[A-Za-z0-9_.+-]+))?(?:\((?P<options>[^()]*)\))?$")
+PLANNER_SPEC_HELP = ("NAME, NAME(OPTION=VALUE,...), MODULE:CLASS(OPTION=VALUE,...) or learned:CHECKPOINT_NAME "
+                     "(with --checkpoint CHECKPOINT_NAME=PATH); e.g. pdm, idm(target_speed_mps=10), "
+                     "my_pkg.planners:MyPlanner(gain=2), learned:full")
 
 
 # ---------------------------------------------------------------------------------------------- specs
 
 @dataclass(frozen=True)
 class PlannerSpec:
-    """A planner as the batch names it: ``label`` is what the tables show (``pdm``, ``learned:full``)."""
+    """A planner as the batch names it: ``label`` is what the tables show (``pdm``, ``learned:full``).
+
+    ``name`` is a built-in name, an entry point of ``conplan.planners`` or ``module:Class``
+    (eval.planner_lookup); ``import_path`` the folder that module was imported from, so that any
+    worker imports it too.
+    """
 
     label: str
     name: str
     options: tuple[tuple[str, Any], ...] = ()
     checkpoint: str | None = None
     checkpoint_sha256: str = ""
+    import_path: str = ""
 
     def make(self):
-        """A new planner of this spec (planner.registry)."""
-        from planner.registry import make_planner
+        """A new planner of this spec."""
+        from eval.planner_lookup import make_planner
 
         extra = {"checkpoint": self.checkpoint} if self.checkpoint else {}
-        return make_planner(self.name, **dict(self.options), **extra)
+        return make_planner(self.name, {**dict(self.options), **extra}, self.import_path)
 
     @staticmethod
     def from_dict(d: dict) -> PlannerSpec:
         return PlannerSpec(label=d["label"], name=d["name"], options=tuple((k, v) for k, v in d["options"]),
-                           checkpoint=d.get("checkpoint"), checkpoint_sha256=d.get("checkpoint_sha256", ""))
+                           checkpoint=d.get("checkpoint"), checkpoint_sha256=d.get("checkpoint_sha256", ""),
+                           import_path=d.get("import_path", ""))
 
 
 def split_top_level(text: str) -> list[str]:
@@ -108,11 +116,25 @@ def file_sha256(path: str | Path) -> str:
 
 
 def parse_planner(text: str, checkpoints: dict[str, str] | None = None) -> PlannerSpec:
-    """A PlannerSpec from ``NAME``, ``NAME(OPTION=VALUE,...)`` or ``learned:CHECKPOINT_NAME[(...)]``."""
+    """A PlannerSpec from ``NAME``, ``NAME(OPTION=VALUE,...)``, ``MODULE:CLASS[(...)]`` or
+    ``learned:CHECKPOINT_NAME[(...)]``. A module reference is imported here (eval.planner_lookup), so
+    that a misspelt one stops the batch before it starts and its folder goes with the spec."""
+    from eval.planner_lookup import PlannerNotFound, is_module_reference, resolve_reference
+
     label = re.sub(r"\s+", "", text)
     m = _PLANNER_SPEC.match(label)
     if not m:
         raise DataError("--planners", None, PLANNER_SPEC_HELP, repr(text))
+    import_path = ""
+    if m["ref"] is not None and m["name"] != "learned":
+        reference = f"{m['name']}:{m['ref']}"
+        if not is_module_reference(reference):
+            raise DataError("--planners", label, "MODULE:CLASS (a dotted module name and an attribute), "
+                            "or :CHECKPOINT_NAME only after 'learned'", repr(reference))
+        try:
+            _, import_path = resolve_reference(reference)
+        except PlannerNotFound as exc:
+            raise DataError("--planners", label, "a module:Class that Python can import", str(exc)) from exc
     options: dict[str, Any] = {}
     for item in split_top_level(m["options"] or ""):
         key, sep, value = item.partition("=")
@@ -120,10 +142,10 @@ def parse_planner(text: str, checkpoints: dict[str, str] | None = None) -> Plann
             raise DataError("--planners", label, "options as OPTION=VALUE", repr(item))
         options[key] = _option_value(value)
     name, ref = m["name"], m["ref"]
-    checkpoint = options.pop("checkpoint", None)
+    checkpoint = options.pop("checkpoint", None) if name == "learned" else None
+    if ref is not None and name != "learned":
+        return PlannerSpec(label, f"{name}:{ref}", tuple(sorted(options.items())), import_path=import_path)
     if ref is not None:
-        if name != "learned":
-            raise DataError("--planners", label, "a :CHECKPOINT_NAME only after 'learned'", repr(ref))
         if ref not in (checkpoints or {}):
             raise DataError("--checkpoint", ref, f"--checkpoint {ref}=PATH for planner {label!r}",
                             f"checkpoints given: {sorted(checkpoints or {}) or 'none'}")
@@ -139,14 +161,17 @@ def parse_planner(text: str, checkpoints: dict[str, str] | None = None) -> Plann
 
 def check_planner(spec: PlannerSpec) -> None:
     """Refuse, before any episode runs, a spec whose planner cannot be made: an unknown name or option,
-    or a checkpoint that fails its checks (planner.checkpoint). Learned planners are not built here:
-    that would set this process's torch threads (planner.learned)."""
+    something that is not a planner, or a checkpoint that fails its checks (planner.checkpoint).
+    Learned planners are not built here: that would set this process's torch threads (planner.learned)."""
     import inspect
 
-    from planner.registry import PLANNERS
+    from eval.planner_lookup import PlannerNotFound, resolve_planner
 
-    if spec.name not in PLANNERS:
-        raise DataError("--planners", spec.label, f"a planner among {', '.join(PLANNERS)}", repr(spec.name))
+    try:
+        resolve_planner(spec.name, spec.import_path)
+    except PlannerNotFound as exc:
+        raise DataError("--planners", spec.label, "a built-in planner, an entry point or module:Class",
+                        str(exc)) from exc
     try:
         if spec.name == "learned":
             from planner.checkpoint import load_checkpoint
@@ -156,10 +181,11 @@ def check_planner(spec: PlannerSpec) -> None:
             load_checkpoint(spec.checkpoint)
         else:
             spec.make()
-    except (TypeError, ValueError) as exc:
-        if isinstance(exc, DataError):
-            raise
-        raise DataError("--planners", spec.label, "options that the planner takes", str(exc)) from exc
+    except DataError:
+        raise
+    except Exception as exc:  # a user's planner may fail in any way: one line naming it, before the batch
+        raise DataError("--planners", spec.label, "a planner made from these options",
+                        f"{type(exc).__name__}: {exc}") from exc
 
 
 def parse_planners(text: str, checkpoints: dict[str, str] | None = None) -> tuple[PlannerSpec, ...]:

@@ -133,7 +133,8 @@ imports nothing heavy (a test keeps them equal)."""
 def register(sub) -> None:
     ev = sub.add_parser("eval", help="run a batch: scenarios x planners x traffic modes x seeds")
     ev.add_argument("--scenarios", required=True, help="selection: FAMILY[:SPLIT][:N], scenario ids, comma-separated")
-    ev.add_argument("--planners", default="pdm", help="comma-separated planner specs: NAME, NAME(OPTION=VALUE,...) or "
+    ev.add_argument("--planners", default="pdm", help="comma-separated planner specs: NAME, NAME(OPTION=VALUE,...), "
+                    "MODULE:CLASS(OPTION=VALUE,...) (your own), an entry point of conplan.planners, or "
                     "learned:CHECKPOINT_NAME with --checkpoint CHECKPOINT_NAME=PATH")
     ev.add_argument("--traffic", default="replay,reactive", help="replay, reactive, hybrid (comma-separated)")
     ev.add_argument("--seeds", default="0", help="e.g. 0-4 or 0,3,7")

@@ -83,7 +83,8 @@ def register(sub) -> None:
     run = sub.add_parser("run", help="run one closed-loop episode and print its metrics")
     run.add_argument("--scenario", required=True, help="scenario id (see `conplan scenarios list`) or recording path[#id]")
     run.add_argument("--planner", default="pdm", help="expert, constant-velocity, idm, pdm, learned (with "
-                     "--checkpoint) or learned:VARIANT (a shipped checkpoint); options as in eval, pdm(horizon_s=4)")
+                     "--checkpoint), learned:VARIANT (a shipped checkpoint), MODULE:CLASS (your own) or an "
+                     "entry point of conplan.planners; options as in eval, pdm(horizon_s=4)")
     run.add_argument("--checkpoint", type=cli_args.existing_file, default=None, help="checkpoint of the learned planner")
     run.add_argument("--traffic", choices=TRAFFIC_MODES, default="replay")
     run.add_argument("--car-follow-model", choices=CAR_FOLLOW_MODELS, default=CAR_FOLLOW_MODEL,
