@@ -40,6 +40,10 @@ from sumo_scenarios.errors import DataError
 from sumo_scenarios.geometry import boxes_overlap, make_boxes
 from sumo_scenarios.recording import Recording, Scenario
 
+LEAD_IN_STEPS = 2
+"""Logged steps before the take-over that feasibility and comfort see, so that the planner's first
+move is judged from the car's speed and acceleration then (two steps: an acceleration and a jerk)."""
+
 
 class EpisodeTimeout(RuntimeError):
     """The episode ran past its wall-clock limit."""
@@ -287,13 +291,14 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
         agent_valid=valid[others],
         agent_sizes=tracks.sizes[others],
         ego_on_lane=_ego_on_lane(states[ego], scenario, recording),
+        route_lanes=scenario.route_lanes,
         plan_steps=tuple(plan_steps),
         plan_candidates=tuple(p.candidates for p in plans),
         expert_end_step=end_step,
         agent_release_step=release_step[others],
     )
     # The metrics score the planner's part of the episode: from the take-over step on.
-    metrics = episode_metrics(_from_step(trace, history_steps), roadmap.drivable_area)
+    metrics = episode_metrics(_from_step(trace, history_steps), roadmap.drivable_area, roadmap)
     times_ms = np.array(plan_times) * 1e3 if plan_times else np.zeros(1)
     return EpisodeResult(
         scenario_id=scenario.id,
@@ -363,6 +368,9 @@ def _from_step(trace: EpisodeTrace, start: int) -> EpisodeTrace:
     release = trace.agent_release_step
     return dataclasses.replace(
         trace,
+        ego_lead_in=trace.ego_states[max(0, start - LEAD_IN_STEPS): start],
+        route_front_s_m=None if trace.route_front_s_m is None else trace.route_front_s_m[start:],
+        stop_lines_red=None if trace.stop_lines_red is None else trace.stop_lines_red[start:],
         ego_states=trace.ego_states[start:],
         expert_states=trace.expert_states[start:],
         agent_states=trace.agent_states[:, start:],

@@ -10,7 +10,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bridge.kinematic_metrics import comfort, feasibility
+from bridge.rule_metrics import (
+    driving_direction_compliance,
+    red_light_crossings,
+    speed_limit_compliance,
+)
 from sumo_scenarios.geometry import CONTACT_TOLERANCE_M, boxes_offroad, boxes_overlap, make_boxes
+from sumo_scenarios.roadmap import RoadMap
 from sumo_scenarios.route import Polyline
 
 STUCK_SPEED_MPS = 0.1
@@ -34,7 +41,12 @@ class EpisodeTrace:
     ``ego_on_lane`` (S,) whether the ego was within its route lanes (for lateral at-fault collisions);
     ``expert_end_step`` the step of the expert's end (the scenario's ``end_s``; None: the last step),
     after which the episode may go on for its time allowance; ``agent_release_step`` (A,) the step at
-    which each agent was handed to SUMO's drivers (-1: never).
+    which each agent was handed to SUMO's drivers (-1: never). ``ego_lead_in`` (K, 4) holds the ego's
+    states just before the first step (the log's, before the take-over), so that feasibility and
+    comfort judge the planner's first move from where the car was. ``route_lanes`` are the ego's route
+    (the lanes whose speed limits hold for it). ``route_front_s_m`` (S,) is the
+    arc length of the ego's front bumper along its route, ``stop_lines_s_m`` (L,) that of the stop
+    lines of the signalised links on the route, and ``stop_lines_red`` (S, L) whether each was red.
     """
 
     dt_s: float
@@ -50,6 +62,11 @@ class EpisodeTrace:
     plan_candidates: tuple[np.ndarray, ...] = field(default=(), repr=False)
     expert_end_step: int | None = None
     agent_release_step: np.ndarray | None = field(default=None, repr=False)
+    ego_lead_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)), repr=False)
+    route_lanes: tuple[str, ...] = ()
+    route_front_s_m: np.ndarray | None = field(default=None, repr=False)
+    stop_lines_s_m: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    stop_lines_red: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def end_step(self) -> int:
@@ -220,14 +237,27 @@ def risk_factor(trace: EpisodeTrace) -> float:
     return float(np.mean(fractions))
 
 
-def episode_metrics(trace: EpisodeTrace, drivable_area) -> dict[str, float | int | bool]:
-    """Every metric of one episode as a flat dict (the columns of the results store)."""
+def red_lights(trace: EpisodeTrace) -> list[tuple[int, int]]:
+    """(step, stop line) of each crossing of a stop line on red (bridge.rule_metrics)."""
+    if trace.route_front_s_m is None or trace.stop_lines_red is None:
+        return []
+    return red_light_crossings(trace.route_front_s_m, trace.stop_lines_s_m, trace.stop_lines_red)
+
+
+def episode_metrics(trace: EpisodeTrace, drivable_area, roadmap: RoadMap | None = None) -> dict[str, float | int | bool | str]:
+    """Every metric of one episode as a flat dict (the columns of the results store); the lane rules
+    (speed limit, driving direction) need the ``roadmap`` and are left out without it."""
     hits = collisions(trace)
     off = offroad_steps(trace, drivable_area)
     prog = progress(trace)
     collided = bool(hits)
     stuck = is_stuck(trace)
     arrival = arrived(trace.expert_states[: trace.end_step + 1, :2], trace.ego_states[:, :2])
+    driven = np.concatenate([trace.ego_lead_in, trace.ego_states])
+    feasible = feasibility(driven, trace.dt_s)
+    reds = red_lights(trace)
+    lanes = {} if roadmap is None else {**speed_limit_compliance(trace.ego_states, trace.dt_s, roadmap, trace.route_lanes),
+                                        **driving_direction_compliance(trace.ego_states, trace.dt_s, roadmap)}
     return {
         "collision": collided,
         "collisions": len(hits),
@@ -239,7 +269,13 @@ def episode_metrics(trace: EpisodeTrace, drivable_area) -> dict[str, float | int
         "stuck": stuck,
         "progress": prog,
         "arrival_step": int(np.argmax(arrival)) if arrival.any() else -1,
-        "success": bool(arrival.any()) and not (collided or off.any() or stuck),
+        "success": bool(arrival.any()) and not (collided or off.any() or stuck or feasible["infeasible"] or reds),
         "distance_m": distance_driven(trace),
         "risk_factor": risk_factor(trace),
+        **feasible,
+        **comfort(driven, trace.dt_s),
+        "red_light": bool(reds),
+        "red_light_crossings": len(reds),
+        "first_red_light_step": reds[0][0] if reds else -1,
+        **lanes,
     }

@@ -8,7 +8,9 @@ Per seed, over the episodes of that seed that ran (status "ok"):
   episodes with it;
 - MDBC (m): the distance driven in all those episodes over the number of collisions (each agent hit
   counts once per episode); with no collision, the total distance, a lower bound (marked ">=");
-- risk factor: the mean of the episodes' risk factors.
+- risk factor: the mean of the episodes' risk factors;
+- infeasible, red-light, wrong-way, speeding and comfortable rates (%): 100 x the share of episodes
+  with it (none for results written before these columns existed).
 
 Across seeds: the mean and the sample standard deviation (ddof 1; none with a single seed). A mean
 MDBC is a lower bound when any seed's is. Errors count the episodes with status "error" (all seeds);
@@ -53,7 +55,15 @@ PAPER_METRICS = (
 EXTRA_METRICS = (
     TableMetric("at_fault_pct", "At-fault collision rate (%)", 1),
     TableMetric("stuck_pct", "Stuck rate (%)", 1),
+    TableMetric("infeasible_pct", "Infeasible (%)", 1),
+    TableMetric("red_light_pct", "Red light (%)", 1),
+    TableMetric("wrong_way_pct", "Wrong way (%)", 1),
+    TableMetric("speeding_pct", "Speeding (%)", 1),
+    TableMetric("comfortable_pct", "Comfortable (%)", 1),
 )
+RULE_COLUMNS = {"infeasible_pct": "infeasible", "red_light_pct": "red_light", "wrong_way_pct": "wrong_way",
+                "speeding_pct": "speeding", "comfortable_pct": "comfortable"}
+"""Table metrics of columns that results written before issue 13 do not have (then shown as '-')."""
 METRICS = PAPER_METRICS + EXTRA_METRICS
 
 
@@ -83,6 +93,7 @@ def seed_metrics(rows: pd.DataFrame) -> pd.DataFrame:
             "risk_factor": float(g["risk_factor"].astype(float).mean()),
             "at_fault_pct": _share(g["at_fault_collision"]),
             "stuck_pct": _share(g["stuck"]),
+            **{m: _share(g[c]) if c in g.columns and g[c].notna().all() else np.nan for m, c in RULE_COLUMNS.items()},
         })
     return pd.DataFrame(out)
 
@@ -100,6 +111,7 @@ def summary_table(rows: pd.DataFrame) -> pd.DataFrame:
         row |= {"episodes": len(ok), "seeds": int(g["seed"].nunique()), "errors": int((g["status"] != "ok").sum())}
         for m in METRICS:
             values = s[m.id].to_numpy(float)
+            values = values[~np.isnan(values)]
             row[f"{m.id}_mean"] = float(values.mean()) if len(values) else np.nan
             row[f"{m.id}_std"] = float(values.std(ddof=1)) if len(values) > 1 else np.nan
         row["mdbc_lower_bound"] = bool(s["mdbc_lower_bound"].any()) if len(s) else False

@@ -39,6 +39,8 @@ COMPARE_METRICS = (
     CompareMetric("at_fault_collision", "at-fault collision", 100.0, "pp"),
     CompareMetric("offroad", "outside road", 100.0, "pp"),
     CompareMetric("stuck", "stuck", 100.0, "pp"),
+    CompareMetric("infeasible", "infeasible", 100.0, "pp"),
+    CompareMetric("red_light", "red light", 100.0, "pp"),
     CompareMetric("risk_factor", "risk factor", 1.0, ""),
     CompareMetric("distance_m", "distance", 1.0, "m"),
 )

@@ -42,9 +42,11 @@ ROW_KINDS: dict[str, tuple[type, ...]] = {
     **dict.fromkeys(("key", "scenario_id", "recording_id", "family", "split", "planner", "planner_name",
                      "traffic", "status", "error_type", "error", "checkpoint_sha256"), (str,)),
     "seed": (int,),
-    **dict.fromkeys(("collision", "at_fault_collision", "offroad", "stuck", "success"), (bool,)),
+    **dict.fromkeys(("collision", "at_fault_collision", "offroad", "stuck", "success", "infeasible", "comfortable",
+                     "speeding", "wrong_way", "red_light"), (bool,)),
     **dict.fromkeys(("progress", "distance_m", "risk_factor", "collisions", "at_fault_collisions", "steps",
-                     "planner_time_p50_ms", "planner_time_p95_ms"), (int, float)),
+                     "planner_time_p50_ms", "planner_time_p95_ms", "infeasible_steps", "red_light_crossings",
+                     "overspeed_max_mps", "wrong_way_max_m"), (int, float)),
 }
 """The type of each column that tables and resume read (None is a gap, as in error rows); any other
 column holds a plain JSON value (text, number, true/false or null)."""

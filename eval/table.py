@@ -29,7 +29,8 @@ def format_rows(rows: Sequence[dict], columns: Sequence[str] | None = None) -> s
 
 EPISODE_FIELDS = (
     "scenario_id", "planner", "traffic", "seed", "success", "progress", "collision", "at_fault_collision",
-    "offroad", "stuck", "risk_factor", "distance_m", "steps", "arrival_step", "handed_over", "kept_replayed",
+    "offroad", "stuck", "infeasible", "red_light", "wrong_way", "speeding", "comfortable", "comfort_exceeded",
+    "max_accel_mps2", "max_jerk_mps3", "max_yaw_rate_radps", "max_curvature_1pm", "overspeed_max_mps", "risk_factor", "distance_m", "steps", "arrival_step", "handed_over", "kept_replayed",
     "vanished", "left_net", "release_pose_error_max_m", "release_overlaps", "emergency_brakes", "drift_5s_m",
     "planner_time_p50_ms", "planner_time_p95_ms", "wall_time_s", "sumo_version",
 )

@@ -120,3 +120,30 @@ def test_arriving_off_road_is_no_success():
     m = episode_metrics(trace(ego, line(0.0, 10.0, 50)), ROAD)
     assert m["offroad"] and m["arrival_step"] >= 0  # it arrived, off the road
     assert not m["success"]
+
+
+def test_a_plan_that_teleports_to_the_goal_is_infeasible_and_not_a_success():
+    expert = line(0.0, 10.0, 112)  # 111 m in 11.1 s
+    ego = expert.copy()
+    ego[1:, :2], ego[1:, 3] = expert[-1, :2], 0.0  # 111 m in the first step, then standing at the goal
+    m = episode_metrics(trace(ego, expert), ROAD)
+    assert m["infeasible"] and m["infeasible_steps"] >= 1 and m["max_accel_mps2"] > 1000
+    assert m["progress"] == 1.0 and m["arrival_step"] == 1 and m["stuck"]
+    assert not m["success"]
+    moving_on = expert.copy()
+    moving_on[1:, 0] += 20.0  # jumps 20 m ahead, then drives on at the expert's speed: not stuck
+    m = episode_metrics(trace(moving_on, expert), ROAD)
+    assert m["infeasible"] and not m["stuck"] and not m["collision"] and m["arrival_step"] >= 0
+    assert not m["success"]  # arrived, but by a move no car can make
+
+
+def test_crossing_a_stop_line_on_red_makes_an_episode_unsuccessful():
+    ego = line(0.0, 10.0, 81)
+    front = ego[:, 0] + 2.0  # the ego box is 4 m long
+    red = np.zeros((81, 1), dtype=bool)
+    clean = dataclasses.replace(trace(ego), route_front_s_m=front, stop_lines_s_m=np.array([40.0]), stop_lines_red=red)
+    assert episode_metrics(clean, ROAD)["success"] and not episode_metrics(clean, ROAD)["red_light"]
+    red[30:45] = True  # red while the front passes 40 m (step 38)
+    m = episode_metrics(dataclasses.replace(clean, stop_lines_red=red), ROAD)
+    assert m["red_light"] and m["red_light_crossings"] == 1 and m["first_red_light_step"] == 38
+    assert not m["success"] and not m["collision"] and m["progress"] == 1.0
