@@ -98,7 +98,7 @@ def register(sub) -> None:
     train.add_argument("--recovery-fraction", type=cli_args.fraction, default=None,
                        help="share of moving samples that get a perturbed copy with a way back (default 0.5; 0 = off)")
     train.add_argument("--recovery-speed", type=cli_args.non_negative, default=None, metavar="MPS",
-                       help="recovery samples also this much faster or slower than the log (m/s; default 0 = off)")
+                       help="recovery samples also this much faster or slower than the log (m/s; default 3; 0 = off)")
     train.add_argument("--closed-loop", default=DEFAULT_SCENARIOS, metavar="SELECTION",
                        help=f"validation scenarios the checkpoints drive (default {DEFAULT_SCENARIOS}; 'none' = off)")
     train.add_argument("--closed-loop-every-epochs", type=cli_args.at_least(1), default=None,

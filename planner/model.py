@@ -19,8 +19,11 @@ Pipeline (one scene, batched):
    current controls (ego frame). The stop candidates of the scene (planner.stops) join the M
    candidates, and a candidate that repeats an earlier one within ``duplicate_m`` is masked out
    (at standstill many targets give the same standing trajectory).
-5. Reward and constraint MLPs over [scene embedding, trajectory]; c = sigmoid(.), and the selection
-   probability P = c e^r / sum(c e^r) (the paper's Eq. 2).
+5. Reward and constraint MLPs over [scene embedding, trajectory] (``score_context="scene"``, the
+   paper's) or over [scene embedding, trajectory embedding, what the trajectory attended to among
+   the scene's polylines] (``"attention"``, the default: one 64-wide vector for the whole scene did
+   not tell the constraint head where a stopped car stands along a candidate, issue 10);
+   c = sigmoid(.), and the selection probability P = c e^r / sum(c e^r) (the paper's Eq. 2).
 
 Auxiliary (VectorNet, optional): node completion masks a fraction of polyline features and regresses
 them from the global graph's output.
@@ -45,7 +48,9 @@ COORD_SCALE_M = 10.0
 SPEED_SCALE_MPS = 10.0
 SIZE_SCALE_M = 5.0
 ACCEL_SCALE_MPS2 = 3.0
-LEGACY_CONFIG = {"control_basis": 0, "state_input": False, "filter_from_ego_controls": False, "duplicate_m": 0.0}
+SCORE_CONTEXTS = ("scene", "attention")
+LEGACY_CONFIG = {"control_basis": 0, "state_input": False, "filter_from_ego_controls": False, "duplicate_m": 0.0,
+                 "score_context": "scene"}
 """What checkpoints written before these fields existed were trained with."""
 
 
@@ -67,11 +72,14 @@ class ModelConfig:
     state_input: bool = True  # the motion head sees the ego's speed, acceleration and yaw rate
     filter_from_ego_controls: bool = True  # the control filter starts at the ego's current controls
     duplicate_m: float = 0.2  # a candidate within this of an earlier one at every step is masked
+    score_context: str = "attention"  # what the scoring heads see besides the trajectory: SCORE_CONTEXTS
+    score_heads: int = 4  # attention heads of the "attention" context
     limits: BicycleLimits = field(default_factory=BicycleLimits)
 
     def __post_init__(self):
         if (self.hidden < 1 or self.subgraph_layers < 1 or self.horizon_steps < 1 or self.num_targets < 1
-                or not 0 <= self.control_basis < self.horizon_steps):
+                or not 0 <= self.control_basis < self.horizon_steps or self.score_context not in SCORE_CONTEXTS
+                or self.score_heads < 1 or self.hidden % self.score_heads):
             raise ValueError(f"bad ModelConfig: {self}")
         if not 0.0 <= self.node_mask_fraction < 1.0:
             raise ValueError(f"node_mask_fraction must be in [0, 1), got {self.node_mask_fraction}")
@@ -185,6 +193,22 @@ class GlobalGraph(nn.Module):
         return attn @ self.v(x), attn
 
 
+class CandidateAttention(nn.Module):
+    """Each candidate's trajectory, embedded, attends over its scene's polylines (their subgraph
+    features and positions): the scoring heads then see the agents and lanes the candidate passes,
+    which the ego's one scene embedding blurs. Returns [trajectory embedding, attended] (B, M, 2H)."""
+
+    def __init__(self, traj_dim: int, node_dim: int, hidden: int, heads: int):
+        super().__init__()
+        self.embed = mlp(traj_dim, [hidden], hidden)
+        self.attend = nn.MultiheadAttention(hidden, heads, kdim=node_dim, vdim=node_dim, batch_first=True)
+
+    def forward(self, trajectories: torch.Tensor, nodes: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        query = self.embed(trajectories)
+        seen, _ = self.attend(query, nodes, nodes, key_padding_mask=~mask, need_weights=False)
+        return torch.cat([query, seen], dim=-1)
+
+
 def greedy_keep(close: np.ndarray) -> np.ndarray:
     """(K,) which of K items, taken in order, are not ``close`` ((K, K) bool) to an earlier kept one:
     the greedy suppression of NMS and of repeated candidates."""
@@ -223,10 +247,15 @@ def distinct_candidates(trajectories: torch.Tensor, mask: torch.Tensor, threshol
     candidate at every step (positions of trajectories (B, N, T, 4)); 0 keeps every candidate."""
     if threshold_m <= 0:
         return mask
-    xy = trajectories[..., :2].detach()
-    gap = torch.linalg.norm(xy[:, :, None] - xy[:, None, :], dim=-1).amax(dim=-1)  # (B, N, N)
+    xy = trajectories[..., :2].detach().cpu().numpy()
     real = mask.cpu().numpy()
-    close = (gap < threshold_m).cpu().numpy() & real[:, :, None] & real[:, None, :]
+    # Only pairs whose endpoints are that close can be close at every step: the full check runs on
+    # those few, not on all (B, N, N, T) differences (150 ms of a 128-scene training forward).
+    end = xy[:, :, -1]
+    pair = (np.linalg.norm(end[:, :, None] - end[:, None], axis=-1) < threshold_m) & real[:, :, None] & real[:, None, :]
+    b, i, j = np.nonzero(pair)
+    close = np.zeros_like(pair)
+    close[b, i, j] = np.linalg.norm(xy[b, i] - xy[b, j], axis=-1).max(axis=-1) < threshold_m
     keep = np.stack([greedy_keep(c) for c in close]) & real
     return torch.from_numpy(keep).to(mask.device)
 
@@ -266,13 +295,19 @@ class ConstraintPlanner(nn.Module):
         if config.control_basis:
             self.register_buffer("basis", bernstein_basis(config.control_basis, t), persistent=False)
         traj_dim = 4 * t
-        self.reward_head = mlp(h + traj_dim, [h, h], 1)
-        self.constraint_head = mlp(h + traj_dim, [h, h], 1)
+        self.candidate_attention = None
+        score_dim = h + traj_dim
+        if config.score_context == "attention":
+            self.candidate_attention = CandidateAttention(traj_dim, h + 2, h, config.score_heads)
+            score_dim = 3 * h
+        self.reward_head = mlp(score_dim, [h, h], 1)
+        self.constraint_head = mlp(score_dim, [h, h], 1)
 
     # ------------------------------------------------------------------------------- stages
     def encode(self, inp: ModelInput, node_mask: torch.Tensor | None = None):
-        """Scene embedding (B, H), the ego's attention (B, P_max) and, with ``node_mask`` (P_total,),
-        the completion pair (predicted, target) of the masked polylines."""
+        """Scene embedding (B, H), the ego's attention (B, P_max), the polylines' input nodes
+        (B, P_max, H + 2) and, with ``node_mask`` (P_total,), the completion pair (predicted, target)
+        of the masked polylines."""
         b, p_max = inp.polyline_mask.shape
         p_total = inp.polyline_slot.shape[0]
         x = inp.vectors * self.input_scale
@@ -286,7 +321,7 @@ class ConstraintPlanner(nn.Module):
         if node_mask is not None and self.completion_head is not None:
             pred = self.completion_head(out.reshape(b * p_max, -1).index_select(0, inp.polyline_slot[node_mask]))
             completion = (pred, feats[node_mask].detach())
-        return out[:, 0], attn[:, 0], completion
+        return out[:, 0], attn[:, 0], padded, completion
 
     def motion(self, emb: torch.Tensor, targets: torch.Tensor, inp: ModelInput) -> tuple[torch.Tensor, torch.Tensor]:
         """Trajectories (B, M, T, 4) in the ego frame towards targets (B, M, 2), and the controls
@@ -318,11 +353,16 @@ class ConstraintPlanner(nn.Module):
         return rollout_with_controls(state0, accel, yaw_rate, cfg.dt_s, limits=cfg.limits,
                                      smoothing_tau_s=cfg.smoothing_tau_s, initial_controls=initial)
 
-    def score(self, emb: torch.Tensor, trajectories: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Rewards and constraint logits (B, M) of trajectories (B, M, T, 4)."""
+    def score(self, emb: torch.Tensor, nodes: torch.Tensor, node_mask: torch.Tensor,
+              trajectories: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Rewards and constraint logits (B, M) of trajectories (B, M, T, 4) in scenes of embedding
+        ``emb`` (B, H) and polyline nodes (B, P_max, H + 2) with ``node_mask`` (B, P_max)."""
         b, m = trajectories.shape[:2]
         tr = trajectories / trajectories.new_tensor([COORD_SCALE_M, COORD_SCALE_M, 1.0, SPEED_SCALE_MPS])
-        x = torch.cat([emb[:, None].expand(-1, m, -1), tr.reshape(b, m, -1)], dim=-1)
+        tr = tr.reshape(b, m, -1)
+        if self.candidate_attention is not None:
+            tr = self.candidate_attention(tr, nodes, node_mask)
+        x = torch.cat([emb[:, None].expand(-1, m, -1), tr], dim=-1)
         return self.reward_head(x).squeeze(-1), self.constraint_head(x).squeeze(-1)
 
     def select_targets(self, inp: ModelInput, logits: torch.Tensor, offsets: torch.Tensor):
@@ -355,7 +395,7 @@ class ConstraintPlanner(nn.Module):
                 node_mask: torch.Tensor | None = None) -> ModelOutput:
         """Plan for a batch. ``gt_target`` (B, 2) adds the teacher-forced motion of training;
         ``node_mask`` (P_total,) masks polylines for node completion."""
-        emb, attention, completion = self.encode(inp, node_mask)
+        emb, attention, nodes, completion = self.encode(inp, node_mask)
         k = inp.targets.shape[1]
         tfeat = torch.cat([emb[:, None].expand(-1, k, -1), inp.targets / COORD_SCALE_M], dim=-1)
         logits = self.target_head(tfeat).squeeze(-1).masked_fill(~inp.target_mask, float("-inf"))
@@ -366,7 +406,7 @@ class ConstraintPlanner(nn.Module):
         trajectories = torch.cat([motion, stops], dim=1)
         real = torch.cat([selected_mask, selected_mask.new_ones(stops.shape[:2])], dim=1)
         candidate_mask = distinct_candidates(trajectories, real, self.config.duplicate_m)
-        rewards, c_logits = self.score(emb, trajectories.detach())
+        rewards, c_logits = self.score(emb, nodes, inp.polyline_mask, trajectories.detach())
         if self.use_constraint:
             constraints = torch.sigmoid(c_logits)
         else:

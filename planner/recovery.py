@@ -36,13 +36,17 @@ MIN_SPEED_MPS = 2.0
 
 @dataclass(frozen=True)
 class RecoveryConfig:
-    """Which samples get a perturbed copy, and how large the perturbations are (uniform draws)."""
+    """Which samples get a perturbed copy, and how large the perturbations are (uniform draws).
+
+    The bounds reach past the ±1 m and ±10° that the planner must recover from (eval.diagnose), so
+    that those are not the rarest draws at the edge of the training distribution; the speed
+    perturbation is on because it raised the closed-loop validation success (docs/results.md)."""
 
     fraction: float = 0.5  # share of the eligible samples that get one perturbed copy; 0 = off
-    max_offset_m: float = 1.0
-    max_rotation_rad: float = math.radians(10.0)
+    max_offset_m: float = 1.5
+    max_rotation_rad: float = math.radians(15.0)
     return_s: float = 2.0  # the lateral error is gone after this long
-    max_speed_change_mps: float = 0.0  # speed perturbations: the ego this much faster or slower; 0 = off
+    max_speed_change_mps: float = 3.0  # speed perturbations: the ego this much faster or slower; 0 = off
     seed: int = 0
 
     def __post_init__(self):

@@ -10,8 +10,9 @@ from tests.planner.golden import GOLDEN_FILE, LEARNED_VARIANT, golden_scenes, pl
 
 FLOAT64_RTOL = 1e-12
 """Rule-based plans in float64: the same maths in another order may differ in the last bits only."""
-FLOAT32_ATOL = 1e-5
-"""Learned outputs: float32 network on float32 inputs rounded from float64 ones."""
+FLOAT32_TOL = 1e-5
+"""Learned outputs: float32 network on float32 inputs rounded from float64 ones, rolled out over 30
+steps (absolute and relative: 8.66 m came out 1.1e-5 m apart on another machine's CPU)."""
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +37,7 @@ def test_outputs_match_the_golden_file(name, golden, learned):
             if value.dtype.kind in "iubU":
                 np.testing.assert_array_equal(value, ref, err_msg=key)
             elif value.dtype == np.float32 or key.startswith("learned"):
-                np.testing.assert_allclose(value, ref, rtol=0, atol=FLOAT32_ATOL, err_msg=key)
+                np.testing.assert_allclose(value, ref, rtol=FLOAT32_TOL, atol=FLOAT32_TOL, err_msg=key)
             else:
                 np.testing.assert_allclose(value, ref, rtol=FLOAT64_RTOL, atol=1e-12, err_msg=key)
 

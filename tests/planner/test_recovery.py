@@ -68,7 +68,7 @@ def test_a_speed_perturbed_car_returns_to_the_logged_speed_along_the_logged_path
 
 
 def test_the_speed_change_is_drawn_only_when_it_is_on():
-    off, on = RecoveryConfig(), RecoveryConfig(max_speed_change_mps=2.0)
+    off, on = RecoveryConfig(max_speed_change_mps=0.0), RecoveryConfig(max_speed_change_mps=2.0)
     a = [draw_perturbation(off, np.random.default_rng(1)) for _ in range(3)]
     rng = np.random.default_rng(1)
     b = [draw_perturbation(off, rng) for _ in range(2)]

@@ -7,6 +7,7 @@ import torch
 from planner.checkpoint import load_checkpoint
 from planner.dataset import DataConfig, PlannerDataset, build_dataset
 from planner.learned import LearnedPlanner
+from planner.recovery import RecoveryConfig
 from planner.train import DEPARTURE_WEIGHT, TURN_WEIGHT, TrainConfig, auroc, sample_weights, train
 
 
@@ -51,8 +52,11 @@ def test_resumed_training_repeats_an_uninterrupted_run(tmp_path, tiny_recording)
 @pytest.mark.slow
 def test_training_lowers_the_loss_and_learns_the_constraints(tmp_path, tiny_recording):
     pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios]
+    # Without speed perturbations: on the tiny family they make the labels vary more, and c's AUROC
+    # takes longer to rise (0.89 after 16 epochs, 0.92 after 24).
+    data = DataConfig(recovery=RecoveryConfig(max_speed_change_mps=0.0))
     config = TrainConfig(out_dir=str(tmp_path / "run"), variant="collision+offroad+stuck", epochs=16, batch_size=16,
-                         progress=False, seed=0)
+                         progress=False, seed=0, data=data)
     best = train(config, pairs)  # validates on its own training samples
     rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
     assert len(rows) == 16
