@@ -24,7 +24,9 @@ from bridge.actors import Actors
 from bridge.handover import HandoverTrace, handover_figures
 from bridge.metrics import EpisodeTrace, arrived, episode_metrics
 from bridge.release import release_blocker
+from bridge.rule_metrics import RED_STATES
 from bridge.session import CAR_FOLLOW_MODEL, STEP_S, SumoOptions, SumoSession
+from bridge.signals import Signals, stop_line_s
 from bridge.traffic import (
     PARKED_SPEED_MPS,
     desired_speed_mps,
@@ -35,10 +37,11 @@ from bridge.traffic import (
     vehicle_route,
 )
 from planner.plan import Plan, Planner
-from planner.scene import HORIZON_S, StateHistory, build_scene
+from planner.scene import HORIZON_S, StateHistory, build_scene, route_link_indices, scenario_route
 from sumo_scenarios.errors import DataError
 from sumo_scenarios.geometry import boxes_overlap, make_boxes
 from sumo_scenarios.recording import Recording, Scenario
+from sumo_scenarios.sumo_frame import centre_to_front
 
 LEAD_IN_STEPS = 2
 """Logged steps before the take-over that feasibility and comfort see, so that the planner's first
@@ -202,9 +205,17 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
     extra = () if config.lateral_resolution_m is None else ("--lateral-resolution", f"{config.lateral_resolution_m:g}")
     options = SumoOptions(seed=config.seed, step_s=dt, begin_s=t0, car_follow_model=config.car_follow_model,
                           fcd_file=config.fcd_file, extra_args=extra)
+    route = scenario_route(roadmap, scenario)
+    links = roadmap.signal_links
+    on_route = route_link_indices([x.from_lane for x in links], [x.via_lane for x in links],
+                                  [x.to_lane for x in links], scenario.route_lanes)
+    signal_states = np.full((last + 1, len(links)), "O", dtype="U1")
+    front_s = np.zeros(last + 1)
     with SumoSession(recording.net_path, options) as session:
         api = session.api
         actors = Actors(api)
+        signals = Signals(api, roadmap, recording.signals)
+        stops_s = stop_line_s(route, signals.stop_xy[on_route])
         plan, plan_step = None, 0
         for k in range(last + 1):
             if config.time_limit_s is not None and time.perf_counter() - wall0 > config.time_limit_s:
@@ -237,7 +248,11 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
             where = [placement(routes[a], s, tracks.sizes[a, 0]) for a, s in zip(routed, routed_states, strict=True)]
             actors.move([ids[a] for a in (*replayed, *routed)], np.concatenate([tracks.states[replayed, k], routed_states]),
                         on_route=np.array([False] * len(replayed) + [w == "junction" for w in where], dtype=bool))
+            signals.apply_log(t0 + k * dt)
             api.simulationStep()
+            signal_states[k], to_switch = signals.read(t0 + k * dt)
+            if len(on_route):
+                front_s[k] = route.project(np.array(centre_to_front(*ego_state[:3], tracks.sizes[ego, 0])))
             read_ids, read_states = actors.read()
             rows = np.array([index[agent_id] for agent_id in read_ids], dtype=int)
             sim_states = np.zeros((n, 4))
@@ -269,7 +284,8 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
             if (k - history_steps) % replan_steps == 0:
                 lo = k - history_steps
                 history = StateHistory(ids, tracks.kinds, states[:, lo: k + 1], tracks.sizes, valid[:, lo: k + 1])
-                scene = build_scene(history, time_s=t0 + k * dt, scenario=scenario, roadmap=roadmap, dt_s=dt)
+                scene = build_scene(history, time_s=t0 + k * dt, scenario=scenario, roadmap=roadmap, dt_s=dt,
+                                    signals=signals.near(ego_state[:2], signal_states[k], to_switch))
                 tp = time.perf_counter()
                 plan = planner.plan(scene)
                 plan_times.append(time.perf_counter() - tp)
@@ -292,6 +308,10 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
         agent_sizes=tracks.sizes[others],
         ego_on_lane=_ego_on_lane(states[ego], scenario, recording),
         route_lanes=scenario.route_lanes,
+        route_front_s_m=front_s[: last + 1],
+        stop_lines_s_m=stops_s,
+        stop_lines_red=np.isin(signal_states[: last + 1, on_route], list(RED_STATES)),
+        signal_states=signal_states[: last + 1],
         plan_steps=tuple(plan_steps),
         plan_candidates=tuple(p.candidates for p in plans),
         expert_end_step=end_step,
@@ -371,6 +391,7 @@ def _from_step(trace: EpisodeTrace, start: int) -> EpisodeTrace:
         ego_lead_in=trace.ego_states[max(0, start - LEAD_IN_STEPS): start],
         route_front_s_m=None if trace.route_front_s_m is None else trace.route_front_s_m[start:],
         stop_lines_red=None if trace.stop_lines_red is None else trace.stop_lines_red[start:],
+        signal_states=None if trace.signal_states is None else trace.signal_states[start:],
         ego_states=trace.ego_states[start:],
         expert_states=trace.expert_states[start:],
         agent_states=trace.agent_states[:, start:],

@@ -46,7 +46,8 @@ class EpisodeTrace:
     comfort judge the planner's first move from where the car was. ``route_lanes`` are the ego's route
     (the lanes whose speed limits hold for it). ``route_front_s_m`` (S,) is the
     arc length of the ego's front bumper along its route, ``stop_lines_s_m`` (L,) that of the stop
-    lines of the signalised links on the route, and ``stop_lines_red`` (S, L) whether each was red.
+    lines of the signalised links on the route, and ``stop_lines_red`` (S, L) whether each was red;
+    ``signal_states`` (S, M) the state character of every link of the net's lights (for drawing).
     """
 
     dt_s: float
@@ -67,6 +68,7 @@ class EpisodeTrace:
     route_front_s_m: np.ndarray | None = field(default=None, repr=False)
     stop_lines_s_m: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     stop_lines_red: np.ndarray | None = field(default=None, repr=False)
+    signal_states: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def end_step(self) -> int:

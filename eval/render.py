@@ -1,6 +1,7 @@
-"""Episodes drawn frame by frame: the map (drivable area, lane lines), the agents, the ego, the plan's
-candidates coloured by constraint value with the chosen one on top, and the two agents the planner
-attended to most, circled (a larger circle is more attention; learned planner only).
+"""Episodes drawn frame by frame: the map (drivable area, lane lines), the traffic lights (a bar per
+controlled link at its stop line, coloured by its state), the agents, the ego, the plan's candidates
+coloured by constraint value with the chosen one on top, and the two agents the planner attended to
+most, circled (a larger circle is more attention; learned planner only).
 
 The steps come from the results store when the batch ran with ``--steps``; otherwise the episode is run
 again from its spec in DIR/config.json (episodes are deterministic under their spec, so the re-run is the
@@ -32,6 +33,11 @@ DEFAULT_EVERY = 2
 DEFAULT_FPS = 10.0
 COLOURS = {"road": "#d9d9d9", "edge": "#808080", "lane": "white", "agent": "#4c72b0", "ego": "#c44e52", "chosen": "#1f1f1f",
            "attention": "#8172b3"}
+SIGNAL_COLOURS = {"r": "#d62728", "u": "#ff7f0e", "y": "#ffbf00", "g": "#2ca02c", "G": "#2ca02c", "s": "#98df8a",
+                  "o": "#bbbbbb", "O": "#bbbbbb"}
+"""A traffic-light link's colour by its state (SUMO's characters: red, red-amber, amber, green, off)."""
+SIGNAL_MARK_M = 2.5
+"""A link's light is drawn as a short bar from its stop line into the junction, along its movement."""
 
 
 @dataclass(frozen=True)
@@ -120,6 +126,7 @@ class EpisodeCanvas:
             if lane.drivable and not lane.internal and shapely.intersects(window, shapely.LineString(lane.shape)):
                 lines.extend(lane.boundaries())
         self.ax.add_collection(LineCollection(lines, colors=COLOURS["lane"], linewidths=0.8, zorder=1))
+        self.signal_bars = signal_bars(roadmap)
         cax = self.fig.add_axes((0.87, 0.25, 0.03, 0.5))
         self.fig.colorbar(ScalarMappable(norm=self.norm, cmap=self.cmap), cax=cax, label="constraint value c")
         self._moving: list = []
@@ -135,6 +142,10 @@ class EpisodeCanvas:
 
         s = self.steps
         ax = self.ax
+        if s.signal_states.shape[1] == len(self.signal_bars) and len(self.signal_bars):
+            colours = [SIGNAL_COLOURS.get(c, SIGNAL_COLOURS["O"]) for c in s.signal_states[step]]
+            ax.add_collection(self._add(LineCollection(list(self.signal_bars), colors=colours, linewidths=4.0,
+                                                       zorder=2.5)))
         valid = s.agent_valid[:, step]
         boxes = make_boxes(*s.agent_states[valid, step, :3].T, *s.agent_sizes[valid].T)
         ax.add_collection(self._add(PolyCollection(box_corners(boxes), facecolors=COLOURS["agent"],
@@ -169,6 +180,25 @@ class EpisodeCanvas:
             artist.remove()
         self._moving = []
         return image
+
+
+def signal_bars(roadmap) -> np.ndarray:
+    """One segment (L, 2, 2) per traffic-light link: SIGNAL_MARK_M from its stop line along the start
+    of its movement (the junction lane, else the lane after it), so that the links of one lane fan
+    out by direction."""
+    bars = []
+    for link in roadmap.signal_links:
+        start = roadmap.lanes[link.from_lane].shape[-1]
+        lane = roadmap.lanes.get(link.via_lane) if link.via_lane else None
+        if lane is None or lane.length_m < 0.5:
+            lane = roadmap.lanes[link.to_lane]
+        line = shapely.LineString(lane.shape)
+        ahead = np.asarray(shapely.line_interpolate_point(line, min(SIGNAL_MARK_M, line.length)).coords[0][:2])
+        direction = ahead - np.asarray(lane.shape[0])
+        norm = np.hypot(*direction)
+        unit = direction / norm if norm > 1e-9 else np.array([1.0, 0.0])
+        bars.append([start, start + SIGNAL_MARK_M * unit])
+    return np.asarray(bars, dtype=float).reshape(-1, 2, 2)
 
 
 def snapshot_step(steps: EpisodeSteps, first_collision_step: int = -1) -> int:

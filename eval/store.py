@@ -126,7 +126,9 @@ class EpisodeSteps:
 
     Candidate arrays are padded with NaN to the largest N and T of the episode; ``n_candidates`` says
     how many of each plan are real. ``attention_ids`` holds '' (and ``attention_weights`` NaN) where a
-    plan has fewer attended agents, or no attention at all (rule-based planners).
+    plan has fewer attended agents, or no attention at all (rule-based planners). ``signal_states``
+    holds the state character of every traffic-light link of the net (``RoadMap.signal_links``) per
+    step (no columns for a net without lights, or steps stored before lights were).
     """
 
     time_s: np.ndarray  # (S,)
@@ -146,6 +148,7 @@ class EpisodeSteps:
     planning_time_ms: np.ndarray = field(repr=False)  # (P,)
     attention_ids: np.ndarray = field(repr=False)  # (P, K) str
     attention_weights: np.ndarray = field(repr=False)  # (P, K)
+    signal_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype="U1"), repr=False)  # (S, L)
 
     @staticmethod
     def from_episode(trace, plans, t0_s: float, plan_times_s) -> EpisodeSteps:
@@ -181,6 +184,8 @@ class EpisodeSteps:
             planning_time_ms=np.asarray(plan_times_s, float) * 1e3,
             attention_ids=att_ids.astype(str),
             attention_weights=att_w,
+            signal_states=(np.zeros((steps, 0), dtype="U1") if trace.signal_states is None
+                           else np.asarray(trace.signal_states, dtype="U1")),
             **scores,
         )
 
@@ -333,7 +338,8 @@ class ResultsStore:
         if not path.is_file():
             raise DataError(path, None, "the steps of an episode run with --steps", "no such file")
         with np.load(path, allow_pickle=False) as data:
-            missing = [n for n in EpisodeSteps.__dataclass_fields__ if n not in data.files]
+            optional = ("signal_states",)  # steps stored before issue 13
+            missing = [n for n in EpisodeSteps.__dataclass_fields__ if n not in data.files and n not in optional]
             if missing:
                 raise DataError(path, missing[0], "an array of the episode's steps", "missing")
-            return EpisodeSteps(**{n: data[n] for n in EpisodeSteps.__dataclass_fields__})
+            return EpisodeSteps(**{n: data[n] for n in EpisodeSteps.__dataclass_fields__ if n in data.files})

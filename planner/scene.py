@@ -22,6 +22,11 @@ HISTORY_S = 1.0
 HORIZON_S = 3.0
 SCENE_RADIUS_M = 60.0
 MAX_AGENTS = 64
+SIGNAL_RADIUS_M = 100.0
+"""Traffic-light links whose stop line is this near the ego are in its scene: from 100 m a car at
+50 km/h stops at 1 m/s²."""
+STOP_STATES = frozenset("ryu")
+"""Link states a driver stops for: red, amber (where it can still stop) and red-amber."""
 
 # Last axis of a state array.
 SX, SY, SHEADING, SSPEED = range(4)
@@ -71,11 +76,64 @@ class StateHistory:
 
 
 @dataclass(frozen=True)
+class SignalState:
+    """The traffic-light controlled links near the ego at one instant (L links).
+
+    A link is one connection through a signalised junction: from the end of ``from_lanes[i]`` (its
+    stop line, at ``stop_xy[i]``) through ``via_lanes[i]`` (the junction lane, '' when none) onto
+    ``to_lanes[i]``, controlled by light ``tls_ids[i]``. ``states[i]`` is SUMO's link state: ``r``
+    red, ``y`` amber, ``g``/``G`` green (minor / with priority), ``s`` green after stopping, ``u``
+    red-amber, ``o``/``O`` off (blinking / no signal). ``time_to_switch_s`` (L,) is the time until the
+    light next changes (inf where not known).
+    """
+
+    tls_ids: tuple[str, ...]
+    from_lanes: tuple[str, ...]
+    via_lanes: tuple[str, ...]
+    to_lanes: tuple[str, ...]
+    states: str
+    time_to_switch_s: np.ndarray = field(repr=False)  # (L,)
+    stop_xy: np.ndarray = field(repr=False)  # (L, 2)
+
+    def __post_init__(self):
+        n = len(self.tls_ids)
+        if not (len(self.from_lanes) == len(self.via_lanes) == len(self.to_lanes) == len(self.states) == n):
+            raise ValueError("tls_ids, from_lanes, via_lanes, to_lanes and states must have one entry per link")
+        if self.time_to_switch_s.shape != (n,) or self.stop_xy.shape != (n, 2):
+            raise ValueError(f"time_to_switch_s must be ({n},) and stop_xy ({n}, 2)")
+
+    def __len__(self) -> int:
+        return len(self.tls_ids)
+
+    @staticmethod
+    def empty() -> SignalState:
+        """No traffic light near the ego (a scene of a net or a dataset without signals)."""
+        return SignalState((), (), (), (), "", np.zeros(0), np.zeros((0, 2)))
+
+    def on_route(self, route_lanes: tuple[str, ...]) -> np.ndarray:
+        """Indices of the links a route drives through (route_link_indices)."""
+        return route_link_indices(self.from_lanes, self.via_lanes, self.to_lanes, route_lanes)
+
+
+def route_link_indices(from_lanes, via_lanes, to_lanes, route_lanes: tuple[str, ...]) -> np.ndarray:
+    """Indices of the links (given by their lanes) that a route drives through: from a route lane onto
+    the next one (the junction lane or, where the route skips it, the lane after the junction)."""
+    out = []
+    for i, (lane, via, to) in enumerate(zip(from_lanes, via_lanes, to_lanes, strict=True)):
+        if lane in route_lanes:
+            j = route_lanes.index(lane)
+            if j + 1 < len(route_lanes) and route_lanes[j + 1] in (via, to):
+                out.append(i)
+    return np.array(out, dtype=int)
+
+
+@dataclass(frozen=True)
 class Scene:
     """What a planner sees at ``time_s``: the ego, the agents around it, the map and the route.
 
     All coordinates are in the map frame. ``agents`` excludes the ego and holds at most
-    ``MAX_AGENTS`` agents within ``SCENE_RADIUS_M``, nearest first.
+    ``MAX_AGENTS`` agents within ``SCENE_RADIUS_M``, nearest first. ``signals`` holds the links of
+    traffic lights within ``SIGNAL_RADIUS_M`` (empty where there are none, or no signal data).
     """
 
     time_s: float
@@ -90,6 +148,7 @@ class Scene:
     route_lanes: tuple[str, ...]
     route: Polyline = field(repr=False)
     goal_xy: np.ndarray = field(repr=False)  # (2,)
+    signals: SignalState = field(default_factory=SignalState.empty, repr=False)
 
     @property
     def ego_now(self) -> np.ndarray:
@@ -106,6 +165,11 @@ def _route_polyline(roadmap: RoadMap, lanes: tuple[str, ...]) -> Polyline:
     return route_centerline(roadmap, lanes)
 
 
+def scenario_route(roadmap: RoadMap, scenario: Scenario) -> Polyline:
+    """The centre line of a scenario's route (built once per map and route)."""
+    return _route_polyline(roadmap, scenario.route_lanes)
+
+
 def build_scene(
     history: StateHistory,
     *,
@@ -115,8 +179,10 @@ def build_scene(
     dt_s: float = DT_S,
     radius_m: float = SCENE_RADIUS_M,
     max_agents: int = MAX_AGENTS,
+    signals: SignalState | None = None,
 ) -> Scene:
-    """The scene of ``scenario``'s ego at ``time_s`` from a history that holds the ego and the agents."""
+    """The scene of ``scenario``'s ego at ``time_s`` from a history that holds the ego and the agents
+    (and the traffic-light links near it, when known)."""
     e = history.index(scenario.ego_id)
     if not history.valid[e, -1]:
         raise ValueError(f"ego {scenario.ego_id!r} is not present at t={time_s:.2f} s")
@@ -140,6 +206,7 @@ def build_scene(
         route_lanes=scenario.route_lanes,
         route=_route_polyline(roadmap, scenario.route_lanes),
         goal_xy=np.asarray(scenario.goal_xy, dtype=float),
+        signals=SignalState.empty() if signals is None else signals,
     )
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from sumo_scenarios.errors import DataError
 
-RECORDING_FILES = ("recording.json", "log.parquet", "map.net.xml", "quality.json")
+RECORDING_FILES = ("recording.json", "log.parquet", "map.net.xml", "quality.json", "signals.parquet")
 """What a conversion (or ``scenarios author``) writes into a recording directory."""
 
 

@@ -1,5 +1,6 @@
 """Recording a conplan log with SUMO: run ``sumo`` headless with FCD output and convert the FCD
-(front bumper, navigational degrees, vType ids) into the log format (box centre, radians, kinds, sizes).
+(front bumper, navigational degrees, vType ids) into the log format (box centre, radians, kinds, sizes),
+and the traffic lights' switches into a signal log (sumo_scenarios.signals).
 
 Also a thin wrapper around SUMO's ``randomTrips.py`` to generate route files for a net.
 """
@@ -12,6 +13,7 @@ import sys
 import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +22,7 @@ import pandas as pd
 from sumo_scenarios.errors import DataError, require_file
 from sumo_scenarios.log import validate_log
 from sumo_scenarios.netbuild import run_sumo_program
+from sumo_scenarios.signals import tls_switches_to_signals
 from sumo_scenarios.sumo_frame import front_to_centre, sumo_angle_to_heading
 
 SUMO_TIMEOUT_S = 600.0
@@ -187,7 +190,15 @@ def fcd_to_log(fcd_file: str | Path, vtypes: dict[str, tuple[str, float, float]]
     return validate_log(df, fcd_file)
 
 
-def record_log(
+@dataclass(frozen=True)
+class RecordedTraffic:
+    """What a recording run gives: the log, and the signal log (None when the net has no traffic light)."""
+
+    log: pd.DataFrame
+    signals: pd.DataFrame | None
+
+
+def record_traffic(
     net_file: str | Path,
     route_files: Sequence[str | Path],
     *,
@@ -196,8 +207,9 @@ def record_log(
     step_s: float = 0.1,
     additional_files: Sequence[str | Path] = (),
     extra_args: Sequence[str] = (),
-) -> pd.DataFrame:
-    """Simulate ``route_files`` on ``net_file`` for ``duration_s`` and return the traffic as a log.
+) -> RecordedTraffic:
+    """Simulate ``route_files`` on ``net_file`` for ``duration_s``: the traffic as a log and every
+    switch of the traffic lights as a signal log.
 
     Deterministic under ``seed``. Sizes and kinds come from the vTypes of the route and additional
     files (SUMO's vClass defaults where a size is not given).
@@ -206,11 +218,20 @@ def record_log(
     route_files = [require_file(r, "SUMO route file") for r in route_files]
     vtypes = read_vtypes([*route_files, *additional_files])
     with tempfile.TemporaryDirectory(prefix="conplan-record-") as tmp:
-        fcd = Path(tmp) / "fcd.xml"
+        fcd, switches = Path(tmp) / "fcd.xml", Path(tmp) / "tls.xml"
+        lights = Path(tmp) / "tls.add.xml"
+        lights.write_text(f'<additional><timedEvent type="SaveTLSSwitchStates" dest="{switches}"/></additional>\n')
         run_sumo_program("sumo", sumo_command(net_file, route_files, fcd, duration_s=duration_s, seed=seed,
-                                              step_s=step_s, additional_files=additional_files,
+                                              step_s=step_s, additional_files=[*additional_files, lights],
                                               extra_args=extra_args), timeout_s=SUMO_TIMEOUT_S)
-        return fcd_to_log(fcd, vtypes, step_s)
+        log = fcd_to_log(fcd, vtypes, step_s)
+        signals = tls_switches_to_signals(switches) if switches.is_file() else None
+        return RecordedTraffic(log, signals if signals is not None and len(signals) else None)
+
+
+def record_log(net_file: str | Path, route_files: Sequence[str | Path], **options) -> pd.DataFrame:
+    """The log of ``record_traffic`` (for callers that keep no signal log)."""
+    return record_traffic(net_file, route_files, **options).log
 
 
 def random_trips(

@@ -5,6 +5,7 @@ Layout of a recording directory::
     recording.json   metadata and the list of scenarios
     log.parquet      the log (see sumo_scenarios.log)
     <map>.net.xml    the SUMO net, in the log's frame
+    signals.parquet  optional: the traffic lights' states over time (see sumo_scenarios.signals)
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import pandas as pd
 from sumo_scenarios.errors import DataError, require_file
 from sumo_scenarios.log import read_log, validate_log
 from sumo_scenarios.roadmap import RoadMap, load_roadmap
+from sumo_scenarios.signals import SIGNALS_FILE, SignalTimeline, read_signals, validate_signals
 from sumo_scenarios.tracks import Tracks, tracks_from_log
 
 SPLITS = ("train", "val", "test")
@@ -135,6 +137,12 @@ class Recording:
     def roadmap(self) -> RoadMap:
         return load_roadmap(self.net_path)
 
+    @property
+    def signals(self) -> SignalTimeline | None:
+        """The logged traffic-light states (None when the recording has no signal log)."""
+        path = self.root / SIGNALS_FILE
+        return _cached_signals(str(path)) if path.is_file() else None
+
     def scenario(self, scenario_id: str) -> Scenario:
         for sc in self.scenarios:
             if sc.id == scenario_id:
@@ -145,6 +153,11 @@ class Recording:
 @functools.lru_cache(maxsize=8)
 def _cached_log(path: str) -> pd.DataFrame:
     return read_log(path)
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_signals(path: str) -> SignalTimeline:
+    return SignalTimeline(read_signals(path))
 
 
 @functools.lru_cache(maxsize=8)
@@ -184,19 +197,24 @@ def write_recording(
     log: pd.DataFrame,
     net_file: str | Path,
     scenarios: list[Scenario] | tuple[Scenario, ...] = (),
+    signals: pd.DataFrame | None = None,
 ) -> Recording:
     """Write a recording directory atomically: everything goes to a temporary sibling, then is renamed.
 
-    Nothing partial is left behind when validation fails.
+    ``signals`` is the traffic lights' log (sumo_scenarios.signals), if there is one. Nothing partial
+    is left behind when validation fails.
     """
     root = Path(root)
     net_file = require_file(net_file, "SUMO net (.net.xml)")
     clean = validate_log(log, f"log of recording {meta.id}")
+    lights = None if signals is None else validate_signals(signals, f"signals of recording {meta.id}")
     root.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{root.name}.", dir=root.parent))
     try:
         shutil.copyfile(net_file, tmp / meta.map_file)
         clean.to_parquet(tmp / "log.parquet", index=False)
+        if lights is not None:
+            lights.to_parquet(tmp / SIGNALS_FILE, index=False)
         doc = {
             "format_version": FORMAT_VERSION,
             "meta": asdict(meta),
@@ -211,4 +229,5 @@ def write_recording(
         raise
     _cached_log.cache_clear()
     _cached_tracks.cache_clear()
+    _cached_signals.cache_clear()
     return load_recording(root)

@@ -1,5 +1,6 @@
 """The road map read from a SUMO netfile: lanes with internal junction lanes, boundaries, junctions,
-crossings and the drivable area as one prepared shapely geometry. Built once per net and cached.
+crossings, the links that traffic lights control, and the drivable area as one prepared shapely
+geometry. Built once per net and cached.
 """
 
 from __future__ import annotations
@@ -55,6 +56,19 @@ class Lane:
         return shapely.buffer(shapely.LineString(self.shape), self.width_m / 2.0, cap_style="flat", join_style="mitre", mitre_limit=2.0)
 
 
+@dataclass(frozen=True)
+class SignalLink:
+    """One connection through a junction that a traffic light controls: from the end of ``from_lane``
+    (its stop line) through ``via_lane`` (the junction lane, '' when the net has none) onto
+    ``to_lane``; its state is character ``link_index`` of the state of light ``tls_id``."""
+
+    tls_id: str
+    link_index: int
+    from_lane: str
+    via_lane: str
+    to_lane: str
+
+
 def _line_coords(geom) -> np.ndarray:
     if geom.geom_type == "MultiLineString":
         geom = max(geom.geoms, key=lambda g: g.length)
@@ -75,6 +89,8 @@ class RoadMap:
     bounds: tuple[float, float, float, float]
     _lane_tree: shapely.STRtree = field(repr=False)
     _lane_ids: tuple[str, ...] = field(repr=False)
+    signal_links: tuple[SignalLink, ...] = field(default=(), repr=False)
+    """Every link a traffic light controls, ordered by light and link index."""
 
     @property
     def crossings(self) -> list[Lane]:
@@ -97,6 +113,7 @@ def _load(net_path: Path) -> RoadMap:
     except Exception as exc:
         raise DataError(net_path, None, "a SUMO netfile (.net.xml)", f"{type(exc).__name__}: {exc}") from exc
     lanes: dict[str, Lane] = {}
+    signals: list[SignalLink] = []
     for edge in net.getEdges(withInternal=True):
         function = edge.getFunction()
         for lane in edge.getLanes():
@@ -107,6 +124,9 @@ def _load(net_path: Path) -> RoadMap:
             for con in lane.getOutgoing():
                 via = con.getViaLaneID()
                 succ.append(via if via else con.getToLane().getID())
+                if con.getTLSID() and con.getTLLinkIndex() >= 0:
+                    signals.append(SignalLink(con.getTLSID(), int(con.getTLLinkIndex()), lane.getID(), via or "",
+                                              con.getToLane().getID()))
             allowed = frozenset(lane.getPermissions())
             lanes[lane.getID()] = Lane(
                 id=lane.getID(),
@@ -136,7 +156,8 @@ def _load(net_path: Path) -> RoadMap:
     ids = tuple(lane.id for lane in drivable)
     tree = shapely.STRtree([shapely.LineString(lanes[i].shape) for i in ids])
     xmin, ymin, xmax, ymax = shapely.bounds(area).tolist() if not area.is_empty else (0.0, 0.0, 0.0, 0.0)
-    return RoadMap(net_path, lanes, junctions, area, (xmin, ymin, xmax, ymax), tree, ids)
+    links = tuple(sorted(dict.fromkeys(signals), key=lambda k: (k.tls_id, k.link_index, k.from_lane, k.to_lane)))
+    return RoadMap(net_path, lanes, junctions, area, (xmin, ymin, xmax, ymax), tree, ids, links)
 
 
 @functools.lru_cache(maxsize=16)

@@ -34,6 +34,7 @@ import numpy as np
 from planner.kinematics import DEFAULT_LIMITS, BicycleLimits
 from planner.plan import Plan
 from planner.rules.rollout_kernel import follow_kernel, limits_array, project_points
+from planner.rules.signal_stop import stop_array
 from planner.scene import HORIZON_S, Scene
 from sumo_scenarios.geometry import box_corners, hermite_to_zero, wrap_angle
 from sumo_scenarios.route import Polyline
@@ -256,6 +257,8 @@ class IDMPlanner:
 
     The corridor is the route buffered by half a lane width: an agent whose box reaches into the
     ego's lane ahead is followed (and stopped behind when it stands), one in the next lane is not.
+    A red (or, where it can still stop, amber) light on the route is a standing obstacle at its stop
+    line (planner.rules.signal_stop).
     """
 
     name = "idm"
@@ -269,10 +272,11 @@ class IDMPlanner:
 
     def plan(self, scene: Scene) -> Plan:
         steps = round(self.horizon_s / scene.dt_s)
-        window, _ = window_around(scene.route, scene.ego_now, self.horizon_s, self.limits)
+        window, s_ego = window_around(scene.route, scene.ego_now, self.horizon_s, self.limits)
         obstacles, _ = scene_obstacles(scene, window)
         states, _ = follow_paths(
             window, scene.ego_now, np.zeros(1), np.ones(1), obstacles,
             route_lane_width_m(scene) / 2.0, float(scene.ego_size[0]), steps, scene.dt_s, self.limits,
+            stop_s_m=stop_array(scene, s_ego + float(scene.ego_size[0]) / 2.0, 1),
         )
         return Plan.single(states[0])

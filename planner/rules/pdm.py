@@ -2,7 +2,8 @@
 
 Proposals are the route centre line shifted by ``lateral_offsets_m`` x IDM target speeds at
 ``speed_fractions`` of the desired speed, each rolled out closed loop through the kinematic bicycle
-model (``idm.follow_paths``). The other agents are forecast at constant velocity. The score of a
+model (``idm.follow_paths``), every one stopping at the stop line of a red (or stoppable amber)
+light on the route (planner.rules.signal_stop). The other agents are forecast at constant velocity. The score of a
 proposal is ``multiplicative x weighted``:
 
 - multiplicative (0 or 1): no at-fault collision with a forecast agent and no ego corner more than
@@ -34,6 +35,7 @@ from planner.plan import Plan, selection_probabilities
 from planner.rules.constant_velocity import constant_velocity_states
 from planner.rules.idm import follow_paths, scene_obstacles, window_around
 from planner.rules.rollout_kernel import circle_pairs
+from planner.rules.signal_stop import stop_array
 from planner.scene import HORIZON_S, Scene
 from sumo_scenarios.geometry import boxes_offroad, boxes_overlap
 
@@ -205,12 +207,13 @@ class PDMPlanner:
     def plan(self, scene: Scene) -> Plan:
         steps = round(self.horizon_s / scene.dt_s)
         ego = scene.ego_now
-        window, _ = window_around(scene.route, ego, self.horizon_s, self.limits)
+        window, s_ego = window_around(scene.route, ego, self.horizon_s, self.limits)
         obstacles, idx = scene_obstacles(scene, window)
         corridor_half_width = float(scene.ego_size[1]) / 2.0 + PDM_LEADER_MARGIN_M
         states, s_trace = follow_paths(
             window, ego, self.offsets_m, self.fractions, obstacles, corridor_half_width,
             float(scene.ego_size[0]), steps, scene.dt_s, self.limits,
+            stop_s_m=stop_array(scene, s_ego + float(scene.ego_size[0]) / 2.0, len(self.offsets_m)),
         )
         # Distance along each proposal's own line: an offset o to the left of a line turning by
         # d_heading is o * d_heading shorter, so inner offsets do not win progress by cutting curves.

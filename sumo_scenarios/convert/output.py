@@ -68,9 +68,11 @@ def write_converted(
     extract_config: ExtractConfig | None = None,
     inputs: Iterable[str | Path] = (),
     force: bool = False,
+    signals: pd.DataFrame | None = None,
 ) -> ConversionResult:
     """Write the recording ``out_dir`` from a converted log and net, with its scenarios and quality.
 
+    ``signals`` is the traffic lights' log, if any (sumo_scenarios.signals).
     ``out_dir`` must be new, empty, or (with ``force``) a recording that conplan wrote, and must not
     hold ``source_file`` or ``inputs`` (outdir.check_output_dir). Everything is written into a hidden
     staging directory beside ``out_dir`` and renamed into place at the end, so that a failure leaves
@@ -86,7 +88,7 @@ def write_converted(
     meta = replace(meta, map_file=MAP_FILE)
     staging = staging_dir(out_dir)
     try:
-        staged = write_recording(staging / out_dir.name, meta, clean, net_file, scenarios)
+        staged = write_recording(staging / out_dir.name, meta, clean, net_file, scenarios, signals)
         write_quality(quality, staged.root)
         check_output_dir(out_dir, RECORDING_FILES, what="recording", inputs=inputs, force=force)  # still so
         replace_dir(staged.root, out_dir)

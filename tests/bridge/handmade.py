@@ -27,8 +27,9 @@ def straight_track(agent_id: str, x0_m: float, y_m: float, speed_mps: float, dur
 
 
 def make_recording(root, net, rows: list[dict], ego_id: str = "ego", start_s: float = 1.0,
-                   end_s: float = 8.0, history_s: float = 1.0):
-    """A recording of ``rows`` with one scenario for ``ego_id`` from ``start_s`` to ``end_s``."""
+                   end_s: float = 8.0, history_s: float = 1.0, signals: pd.DataFrame | None = None):
+    """A recording of ``rows`` with one scenario for ``ego_id`` from ``start_s`` to ``end_s`` (and a
+    signal log, if given)."""
     log = pd.DataFrame(rows)
     roadmap = load_roadmap(net)
     ego = log[log["agent_id"] == ego_id].sort_values("t")
@@ -39,4 +40,4 @@ def make_recording(root, net, rows: list[dict], ego_id: str = "ego", start_s: fl
                         (float(final["x"]), float(final["y"])), float(final["heading"]), lanes, "test")
     meta = RecordingMeta("hand", "handmade", "hand-built test log", "generated", 1 / DT_S,
                          net.name, "CC0 (generated)", "test")
-    return write_recording(root, meta, log, net, [scenario])
+    return write_recording(root, meta, log, net, [scenario], signals)

@@ -9,11 +9,13 @@ from eval.render import (
     ATTENTION_MIN_RADIUS_M,
     ATTENTION_RADIUS_M,
     COLOURS,
+    SIGNAL_COLOURS,
     EpisodeCanvas,
     LoadedEpisode,
     attention_radius_m,
     parse_episode_ref,
     render_frames,
+    signal_bars,
     snapshot_step,
     write_gif,
 )
@@ -107,3 +109,20 @@ def test_more_attention_draws_a_larger_circle():
     assert attention_radius_m(0.04, 0.04) == ATTENTION_RADIUS_M
     assert attention_radius_m(0.01, 0.04) == pytest.approx(ATTENTION_RADIUS_M / 2)  # a quarter of the area
     assert attention_radius_m(0.0001, 0.04) == ATTENTION_MIN_RADIUS_M
+
+
+def test_traffic_lights_are_drawn_in_the_colour_of_their_state(signal_net):
+    import dataclasses
+
+    from sumo_scenarios.roadmap import load_roadmap
+
+    roadmap = load_roadmap(signal_net)
+    bars = signal_bars(roadmap)
+    np.testing.assert_allclose(bars, [[[0.0, -1.6], [2.5, -1.6]]], atol=1e-6)  # from the stop line into the junction
+    steps = hand_steps(-1.6, attention=False)
+    ego = steps.ego_states + [45.0, 0.0, 0.0, 0.0]  # 15 m before the light, which is in view
+    states = np.array([["r"], ["r"], ["y"], ["G"], ["G"]], dtype="U1")
+    canvas = EpisodeCanvas(dataclasses.replace(steps, ego_states=ego, signal_states=states), roadmap)
+    red, green = canvas.frame(0), canvas.frame(4)
+    assert _pixels(red, SIGNAL_COLOURS["r"], 10) > 10 and _pixels(red, SIGNAL_COLOURS["G"], 10) == 0
+    assert _pixels(green, SIGNAL_COLOURS["G"], 10) > 10 and _pixels(green, SIGNAL_COLOURS["r"], 10) == 0
