@@ -33,7 +33,8 @@ bench: $(STAMP)
 	$(BIN)/python bench/planner_latency.py; b=$$?; \
 	$(BIN)/python bench/batch_scaling.py; c=$$?; \
 	$(BIN)/python bench/closed_loop_speed.py; d=$$?; \
-	test $$a -eq 0 -a $$b -eq 0 -a $$c -eq 0 -a $$d -eq 0
+	$(BIN)/python bench/training_throughput.py; e=$$?; \
+	test $$a -eq 0 -a $$b -eq 0 -a $$c -eq 0 -a $$d -eq 0 -a $$e -eq 0
 
 # The paper's experiment: the four variants x SEEDS on the bundled training splits, one torch thread
 # per run so that `make -j2 train SEEDS="0 1 2 3 4"` runs two at a time and gives the same weights

@@ -1,4 +1,4 @@
-"""Latency of the planners' plan() and training throughput.
+"""Latency of the planners' plan() (training throughput: bench/training_throughput.py).
 
 plan(): on a realistic scene (``sumo_scenarios.handmade.intersection_roadmap``, a 4-arm
 intersection with two lanes per direction, its junction lanes, crossings, and
@@ -7,10 +7,7 @@ at 10 Hz) with one torch thread, as in a closed-loop worker; ``idm`` and ``pdm``
 Prints the median and p95 in ms and exits non-zero when they miss issue 11's targets (learned:
 median <= 1 ms, p95 <= 2 ms; idm and pdm: median <= 1 ms).
 
-Training: samples per second of full training steps (forward, labels, loss, backward, Adam) with two
-threads, on the tiny family's recording when SUMO's programs are there (``--no-train`` skips it).
-
-    .venv/bin/python bench/planner_latency.py [--checkpoint PATH] [--runs 300] [--no-train]
+    .venv/bin/python bench/planner_latency.py [--checkpoint PATH] [--runs 300]
 """
 
 from __future__ import annotations
@@ -67,36 +64,10 @@ def plan_latency(checkpoint: Path | None, runs: int) -> tuple[float, float]:
         return latency_ms(planner.plan, scene, runs)
 
 
-def training_throughput(steps: int = 10, batch_size: int = 32) -> float:
-    from planner.dataset import build_dataset
-    from planner.losses import LossWeights
-    from planner.train import train_step
-    from planner.variants import label_kinds
-    from sumo_scenarios.tiny import build_tiny
-
-    torch.set_num_threads(2)
-    with tempfile.TemporaryDirectory() as tmp:
-        rec = build_tiny(Path(tmp))[0]
-        ds = build_dataset([(rec, sc) for sc in rec.scenarios], DataConfig())
-        torch.manual_seed(0)
-        model = ConstraintPlanner(ModelConfig())
-        opt = torch.optim.Adam(model.parameters(), lr=1e-3)
-        gen = torch.Generator().manual_seed(0)
-        kinds = label_kinds("collision+offroad+stuck")
-        batches = [ds.batch([(i * batch_size + j) % len(ds) for j in range(batch_size)]) for i in range(steps + 2)]
-        for b in batches[:2]:
-            train_step(model, opt, b, kinds, LossWeights(), gen)
-        t0 = time.perf_counter()
-        for b in batches[2:]:
-            train_step(model, opt, b, kinds, LossWeights(), gen)
-        return steps * batch_size / (time.perf_counter() - t0)
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", type=Path, default=None, help="a trained checkpoint (default: an untrained model)")
     ap.add_argument("--runs", type=int, default=300)
-    ap.add_argument("--no-train", action="store_true", help="skip the training throughput")
     args = ap.parse_args()
     median, p95 = plan_latency(args.checkpoint, args.runs)
     ok = median <= LEARNED_P50_TARGET_MS and p95 <= LEARNED_P95_TARGET_MS
@@ -108,8 +79,6 @@ def main() -> int:
         ok &= met
         print(f"{name} plan(): median {median:.2f} ms (target <= {RULES_P50_TARGET_MS}), p95 {p95:.2f} ms: "
               f"{'ok' if met else 'MISSED'}")
-    if not args.no_train:
-        print(f"training: {training_throughput():.0f} samples/s (batch 32, 2 threads)")
     return 0 if ok else 1
 
 

@@ -92,10 +92,11 @@ def label_batch(out: ModelOutput, batch: Batch, kinds: LabelKinds,
     keep = out.candidate_mask.cpu().numpy()
     labels = np.full(keep.shape, -1, dtype=np.int64)
     found = []
+    areas = {path: load_roadmap(path).drivable_area for path in set(batch.net_paths)}
     for b in range(len(keep)):
         idx = np.flatnonzero(keep[b])
         pose = batch.ego_pose[b]
-        area = load_roadmap(batch.net_paths[b]).drivable_area
+        area = areas[batch.net_paths[b]]
         v = constraint_labels(states_to_map_frame(traj[b, idx], pose), states_to_map_frame(gt[b], pose), pose[:2],
                               batch.ego_size[b], batch.agent_boxes[b], area, kinds, scheme)
         labels[b, idx] = v.labels

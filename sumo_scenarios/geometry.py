@@ -47,12 +47,14 @@ def boxes_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     every comparison with NaN is False, so they never overlap. A circle test first leaves only the
     pairs whose circumscribed circles meet for the separating-axis test.
     """
-    a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
-    reach = (np.hypot(a[..., LENGTH], a[..., WIDTH]) + np.hypot(b[..., LENGTH], b[..., WIDTH])) / 2.0
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    # Radii on the boxes as given, broadcast only in the sums: (N, T, 1) and (1, T, M), not (N, T, M) twice.
+    reach = np.hypot(a[..., LENGTH], a[..., WIDTH]) / 2.0 + np.hypot(b[..., LENGTH], b[..., WIDTH]) / 2.0
     near = (a[..., X] - b[..., X]) ** 2 + (a[..., Y] - b[..., Y]) ** 2 <= (reach + CONTACT_TOLERANCE_M) ** 2
     out = np.zeros(near.shape, dtype=bool)
     if near.any():
-        out[near] = _separating_axes_overlap(a[near], b[near])
+        shape = near.shape + (5,)
+        out[near] = _separating_axes_overlap(np.broadcast_to(a, shape)[near], np.broadcast_to(b, shape)[near])
     return out
 
 
