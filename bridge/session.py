@@ -19,6 +19,11 @@ CAR_FOLLOW_MODEL = "IDM"
 passenger car (accel 2.6, decel 4.5 m/s², tau 1 s, minGap 2.5 m), as nuPlan's IDM agents."""
 CAR_FOLLOW_MODELS = ("IDM", "EIDM", "Krauss", "ACC", "CACC", "W99")
 """The models one may choose instead (SUMO's --carfollow.model)."""
+RANDOM_CAR_FOLLOW_MODELS = ("EIDM", "Krauss", "W99")
+"""The models whose drivers draw random numbers with SUMO's default parameters (Krauss's sigma, the
+driver errors of EIDM and W99), so that SUMO's seed changes a reactive episode. Measured with SUMO
+1.28: the same reactive episode under seeds 0, 1 and 2 gives three results with these, one with IDM,
+ACC and CACC."""
 
 
 @dataclass(frozen=True)

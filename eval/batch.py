@@ -29,7 +29,7 @@ from typing import Any
 
 import pandas as pd
 
-from bridge.session import CAR_FOLLOW_MODEL, STEP_S
+from bridge.session import CAR_FOLLOW_MODEL, RANDOM_CAR_FOLLOW_MODELS, STEP_S
 from bridge.traffic import TRAFFIC_MODES as _TRAFFIC
 from eval.cli_args import MAX_SEED
 from eval.store import EpisodeSteps, ResultsStore
@@ -255,12 +255,13 @@ class EpisodeSpec:
     keep_steps: bool = False
     car_follow_model: str = CAR_FOLLOW_MODEL
     lateral_resolution_m: float | None = None
+    seed_independent: bool = False
 
     def identifiers(self) -> dict:
         return {"key": self.key, "scenario_id": self.scenario_id, "recording_id": self.recording_id,
                 "family": self.family, "split": self.split, "planner": self.planner.label,
                 "planner_name": self.planner.name, "traffic": self.traffic, "seed": self.seed,
-                "checkpoint_sha256": self.planner.checkpoint_sha256}
+                "checkpoint_sha256": self.planner.checkpoint_sha256, "seed_independent": self.seed_independent}
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -305,20 +306,36 @@ def _scenario_ref(recording, scenario, root: Path) -> str:
     return f"{recording.root.resolve()}#{scenario.id}"
 
 
+def seed_matters(planner: PlannerSpec, traffic: str, car_follow_model: str) -> bool:
+    """Whether an episode's result depends on its seed: the planner draws random numbers (one of your
+    own that does not say ``deterministic = True``), or SUMO's drivers do (reactive or hybrid
+    traffic under a car-following model with driver randomness). Logged traffic and the built-in
+    planners do not: such episodes are the same under every seed."""
+    from eval.planner_lookup import is_deterministic
+
+    if not is_deterministic(planner.name, planner.import_path):
+        return True
+    return traffic != "replay" and car_follow_model in RANDOM_CAR_FOLLOW_MODELS
+
+
 def episode_specs(config: BatchConfig) -> list[EpisodeSpec]:
-    """Every episode of the batch, sorted by (scenario, planner, traffic, seed)."""
+    """Every episode of the batch, sorted by (scenario, planner, traffic, seed). An episode whose
+    result does not depend on the seed (seed_matters) is run once, under the first seed."""
     from sumo_scenarios.catalog import cache_dir, select_scenarios
 
     root = (Path(config.cache) if config.cache is not None else cache_dir()).expanduser().resolve()
     pairs = select_scenarios(config.scenarios, cache=root)
+    seeded = {(i, traffic): seed_matters(p, traffic, config.car_follow_model)
+              for i, p in enumerate(config.planners) for traffic in config.traffic}
     specs = [
         EpisodeSpec(key=episode_key(sc.id, p.label, traffic, seed), scenario_ref=_scenario_ref(rec, sc, root),
                     scenario_id=sc.id, recording_id=rec.meta.id, family=rec.meta.family, split=sc.split,
                     planner=p, traffic=traffic, seed=seed, cache=str(root),
                     replan_period_s=config.replan_period_s, time_limit_s=config.time_limit_s,
                     keep_steps=config.keep_steps, car_follow_model=config.car_follow_model,
-                    lateral_resolution_m=config.lateral_resolution_m)
-        for rec, sc in pairs for p in config.planners for traffic in config.traffic for seed in config.seeds
+                    lateral_resolution_m=config.lateral_resolution_m, seed_independent=not seeded[i, traffic])
+        for rec, sc in pairs for i, p in enumerate(config.planners) for traffic in config.traffic
+        for seed in (config.seeds if seeded[i, traffic] else config.seeds[:1])
     ]
     keys: dict[str, EpisodeSpec] = {}
     for s in specs:

@@ -1,11 +1,14 @@
 """Paired comparison of two traffic modes (or two planners) on the same scenarios and seeds.
 
-Episodes are paired by (family, scenario, seed) and the dimension not compared (the planner when
-comparing traffic modes, the traffic mode when comparing planners); only pairs where both episodes ran
-count. For each metric the paired difference b - a is averaged, with a percentile bootstrap 95%
-confidence interval over pairs (BOOTSTRAP_RESAMPLES resamples, fixed seed, so the interval is
-reproducible). Rates and progress are in percentage points. Scenarios whose success differs between a
-and b are listed as flips.
+Episodes are paired by (family, scenario) and the dimension not compared (the planner when comparing
+traffic modes, the traffic mode when comparing planners), and each distinct episode is in one pair
+only, so that the pairs are independent: where both sides depend on the seed, by seed; where one side
+ran once because its result does not depend on the seed (``seed_independent``, eval.batch), its
+episode is paired with the mean of the other side's seeds, one pair per scenario. Only pairs where
+both sides ran count. For each metric the paired difference b - a is averaged, with a percentile
+bootstrap 95% confidence interval over those pairs (BOOTSTRAP_RESAMPLES resamples, fixed seed, so the
+interval is reproducible). Rates and progress are in percentage points. Pairs whose success differs
+between a and b are listed as flips.
 """
 
 from __future__ import annotations
@@ -72,12 +75,23 @@ def paired_episodes(rows: pd.DataFrame, by: str, a: str, b: str) -> pd.DataFrame
         if value not in present:
             raise DataError("--a/--b", by, f"a {by} of the results ({', '.join(sorted(map(str, present)))})",
                             repr(value))
-    keys = ["family", "scenario_id", other, "seed"]
+    keys = ["family", "scenario_id", other]
     cols = [m.column for m in COMPARE_METRICS]
-    ok = ok.reindex(columns=[*keys, by, *cols])  # the metric columns are missing when no episode ran
-    side_a = ok[ok[by] == a][keys + cols]
-    side_b = ok[ok[by] == b][keys + cols]
-    return side_a.merge(side_b, on=keys, suffixes=("_a", "_b")).sort_values(keys).reset_index(drop=True)
+    ok = ok.reindex(columns=[*keys, "seed", "seed_independent", by, *cols])  # columns missing when none ran
+    ok[cols] = ok[cols].astype(float)
+    ok["seed_independent"] = ok["seed_independent"].astype(object).eq(True)  # absent in older results
+    side_a, side_b = ok[ok[by] == a], ok[ok[by] == b]
+    shared = pd.concat([side_a, side_b])
+    shared = shared[shared["seed_independent"]][keys].drop_duplicates()
+    once = lambda side: side.merge(shared, on=keys, how="inner")  # noqa: E731  groups with a seed-independent side
+    by_seed = [side.merge(shared, on=keys, how="left", indicator=True).query("_merge == 'left_only'")
+               for side in (side_a, side_b)]
+    seeded = by_seed[0][[*keys, "seed", *cols]].merge(by_seed[1][[*keys, "seed", *cols]], on=[*keys, "seed"],
+                                                         suffixes=("_a", "_b"))
+    means = [once(side).groupby(keys, as_index=False)[cols].mean() for side in (side_a, side_b)]
+    averaged = means[0].merge(means[1], on=keys, suffixes=("_a", "_b")).assign(seed="all")
+    pairs = pd.concat([seeded.astype({"seed": object}), averaged], ignore_index=True)
+    return pairs.sort_values([*keys, "seed"], key=lambda c: c.astype(str)).reset_index(drop=True)
 
 
 def bootstrap_ci(values: np.ndarray, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED,
@@ -106,14 +120,18 @@ def compare(rows: pd.DataFrame, by: str = "traffic", a: str = "replay", b: str =
             diffs.append({"family": family, other: other_value, "metric": m.label, "unit": m.unit,
                           "pairs": len(g), "mean_a": va.mean(), "mean_b": vb.mean(),
                           "diff": (vb - va).mean(), "ci_low": lo, "ci_high": hi})
-    flipped = pairs[pairs["success_a"].astype(bool) != pairs["success_b"].astype(bool)]
+    flipped = pairs[pairs["success_a"] != pairs["success_b"]]
     flips = pd.DataFrame({
         "family": flipped["family"], "scenario_id": flipped["scenario_id"], other: flipped[other],
-        "seed": flipped["seed"],
-        "a": np.where(flipped["success_a"].astype(bool), "success", "failure"),
-        "b": np.where(flipped["success_b"].astype(bool), "success", "failure"),
+        "seed": flipped["seed"], "a": flipped["success_a"].map(_success_text),
+        "b": flipped["success_b"].map(_success_text),
     }).reset_index(drop=True)
     return Comparison(by, a, b, pd.DataFrame(diffs), flips)
+
+
+def _success_text(share: float) -> str:
+    """'success', 'failure', or the share of successful seeds of an averaged side."""
+    return "success" if share == 1.0 else "failure" if share == 0.0 else f"{100 * share:.0f}% success"
 
 
 def _num(value: float) -> str:
@@ -131,11 +149,21 @@ def comparison_cells(c: Comparison) -> tuple[list[str], list[list[str]]]:
     return headers, cells
 
 
+def _pair_count(c: Comparison) -> int:
+    """The independent pairs behind the differences (each group's count, once per group)."""
+    if c.differences.empty:
+        return 0
+    other = _other(c.by)
+    return int(c.differences.drop_duplicates(["family", other])["pairs"].sum())
+
+
 def comparison_markdown(c: Comparison) -> str:
     """The differences and the flips as Markdown."""
     headers, cells = comparison_cells(c)
     parts = [f"## {c.b} vs {c.a} (by {c.by})",
-             f"Paired by scenario and seed; difference {c.b} - {c.a}, percentile bootstrap "
+             f"Paired by scenario and seed, each episode in one pair ({_pair_count(c)} independent pairs; "
+             "an episode that does not depend on the seed ran once and is paired with the mean of the other "
+             f"side's seeds); difference {c.b} - {c.a}, percentile bootstrap "
              f"{int(CONFIDENCE * 100)}% CI over pairs ({BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED}); "
              "rates and progress in percentage points (pp).",
              markdown_table(headers, cells) if cells else "(no pairs: no scenario ran under both)",

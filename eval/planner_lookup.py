@@ -115,6 +115,20 @@ def resolve_planner(name: str, import_path: str = "") -> tuple[Callable, str]:
                               f"does not load: {exc}") from exc
 
 
+DETERMINISTIC_BUILTINS = frozenset({"expert", "constant-velocity", "idm", "pdm", "learned"})
+"""Built-in planners whose plans depend on the scene alone (the learned planner picks its most
+probable candidate with one torch thread)."""
+
+
+def is_deterministic(name: str, import_path: str = "") -> bool:
+    """Whether a planner's plans depend on its scenes alone, not on the episode's seed: the built-in
+    ones, and planners of one's own whose class (or factory) says ``deterministic = True``."""
+    if name in DETERMINISTIC_BUILTINS:
+        return True
+    factory, _ = resolve_planner(name, import_path)
+    return getattr(factory, "deterministic", False) is True
+
+
 def make_planner(name: str, options: dict, import_path: str = ""):
     """A new planner: the factory of ``name`` called with ``options``, checked to be a planner
     (``reset(scenario, recording)`` and ``plan(scene)``); ValueError naming what is wrong."""

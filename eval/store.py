@@ -43,7 +43,7 @@ ROW_KINDS: dict[str, tuple[type, ...]] = {
                      "traffic", "status", "error_type", "error", "checkpoint_sha256"), (str,)),
     "seed": (int,),
     **dict.fromkeys(("collision", "at_fault_collision", "offroad", "stuck", "success", "infeasible", "comfortable",
-                     "speeding", "wrong_way", "red_light"), (bool,)),
+                     "speeding", "wrong_way", "red_light", "seed_independent"), (bool,)),
     **dict.fromkeys(("progress", "distance_m", "risk_factor", "collisions", "at_fault_collisions", "steps",
                      "planner_time_p50_ms", "planner_time_p95_ms", "infeasible_steps", "red_light_crossings",
                      "overspeed_max_mps", "wrong_way_max_m"), (int, float)),

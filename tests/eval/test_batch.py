@@ -113,7 +113,8 @@ def test_ray_backend_gives_the_sequential_results(sequential_rows, tiny_cache, t
 
 
 EVAL_ARGS = ["--scenarios", "tiny-cross/v00_WE@1.0,tiny-cross/v02_EW@2.0", "--planners", "idm",
-             "--traffic", "replay,reactive", "--seeds", "0-1", "--workers", "1"]  # 8 episodes
+             "--traffic", "replay,reactive", "--seeds", "0-1", "--workers", "1",
+             "--car-follow-model", "Krauss"]  # 6 episodes: replay once, reactive (random drivers) per seed
 
 
 @pytest.mark.sumo
@@ -129,14 +130,14 @@ def test_a_killed_run_resumes_with_every_episode_exactly_once(tiny_cache, tmp_pa
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     before = {p.name: p.stat().st_mtime_ns for p in (out / "episodes").glob("*.json")}
-    assert 1 <= len(before) < 8, "the run was not killed midway"
+    assert 1 <= len(before) < 6, "the run was not killed midway"
     assert not (out / "episodes.parquet").exists()
 
     assert main(["--cache", str(tiny_cache), "eval", *EVAL_ARGS, "--out", str(out), "--resume"]) == 0
     rows = pd.read_parquet(out / "episodes.parquet")
-    assert len(rows) == 8 and rows["key"].is_unique and (rows["status"] == "ok").all()
+    assert len(rows) == 6 and rows["key"].is_unique and (rows["status"] == "ok").all()
     specs = episode_specs(BatchConfig(scenarios=EVAL_ARGS[1], planners=parse_planners("idm"),
-                                      seeds=(0, 1), cache=str(tiny_cache)))
+                                      seeds=(0, 1), cache=str(tiny_cache), car_follow_model="Krauss"))
     assert sorted(rows["key"]) == sorted(s.key for s in specs)
     after = {p.name: p.stat().st_mtime_ns for p in (out / "episodes").glob("*.json")}
     assert all(after[name] == mtime for name, mtime in before.items())  # finished episodes were not rerun
@@ -246,3 +247,26 @@ def test_eval_table_render_and_report_from_the_command_line(tiny_cache, tmp_path
     html = (out / "report" / "report.html").read_text()
     assert html.count("data:image/png;base64") >= 5  # bars, two scatters, two snapshots
     assert (out / "table.md").is_file()
+
+
+@pytest.mark.sumo
+def test_a_replay_batch_over_three_seeds_runs_each_episode_once(tiny_cache, tmp_path):
+    config = BatchConfig(scenarios="tiny-cross/v00_WE@1.0", planners=parse_planners("idm"), traffic=("replay",),
+                         seeds=(0, 1, 2), cache=str(tiny_cache))
+    rows = run_batch(config, tmp_path, RunOptions(progress=False))
+    assert len(rows) == 1 and rows["seed"].tolist() == [0] and rows["seed_independent"].tolist() == [True]
+
+
+@pytest.mark.sumo
+def test_the_seed_is_run_where_something_is_random(tiny_cache):
+    def episodes(planners: str, traffic: str, model: str = "IDM") -> list[int]:
+        config = BatchConfig(scenarios="tiny-cross/v00_WE@1.0", planners=parse_planners(planners),
+                             traffic=(traffic,), seeds=(0, 1, 2), cache=str(tiny_cache), car_follow_model=model)
+        return [s.seed for s in episode_specs(config)]
+
+    assert episodes("pdm", "reactive") == [0]  # SUMO's IDM drivers draw no random numbers
+    assert episodes("pdm", "reactive", "Krauss") == [0, 1, 2]  # Krauss's drivers dawdle at random
+    assert episodes("pdm", "replay", "Krauss") == [0]
+    user = "tests.eval.test_planner_lookup:Straight"  # a planner of one's own may draw random numbers
+    assert episodes(user, "replay") == [0, 1, 2]
+    assert episodes("tests.eval.test_planner_lookup:DeterministicStraight", "replay") == [0]

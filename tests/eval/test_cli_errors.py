@@ -411,10 +411,11 @@ def _alive(pids: list[int]) -> list[int]:
 
 
 def _batch_under_way(cache: Path, out: Path) -> tuple[subprocess.Popen, list[int]]:
-    """A 32-episode batch on two worker processes, once its first episode is written; and its workers."""
+    """A 20-episode batch on two worker processes (replay once, reactive Krauss drivers under four
+    seeds), once its first episode is written; and its workers."""
     cmd = [sys.executable, "-m", "eval.cli", "--cache", str(cache), "eval", "--scenarios",
            "tiny-cross/v00_WE@1.0,tiny-cross/v02_EW@2.0", "--planners", "idm,pdm", "--seeds", "0-3", "--workers", "2",
-           "--out", str(out)]
+           "--car-follow-model", "Krauss", "--out", str(out)]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
     while not list((out / "episodes").glob("*.json")) and proc.poll() is None and time.monotonic() < deadline:
@@ -433,7 +434,7 @@ def test_sigterm_stops_workers_at_once_keeps_finished_episodes_and_writes_the_in
     assert proc.returncode == 128 + signal.SIGTERM
     assert b"Traceback" not in err and b"BrokenPipe" not in err, err.decode()
     finished = list((out / "episodes").glob("*.json"))
-    assert 1 <= len(finished) < 32
+    assert 1 <= len(finished) < 20
     assert len(pd.read_parquet(out / "episodes.parquet")) == len(finished)
     time.sleep(0.5)
     assert len(workers) >= 2 and not _alive(workers), "workers outlived the batch"

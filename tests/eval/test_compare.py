@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from eval.cli import main
-from eval.compare import bootstrap_ci, compare, paired_episodes
+from eval.compare import bootstrap_ci, compare, comparison_markdown, paired_episodes
 from tests.eval.handmade import error_row, row, write_results
 
 # Three scenarios of planner p under both traffic modes (seed 0), plus D that only ran under replay.
@@ -72,3 +72,17 @@ def test_compare_by_planner_and_the_command(tmp_path, capsys):
 def test_no_pairs_when_nothing_ran():
     c = compare(pd.DataFrame([error_row("A", "p", "replay", 0), error_row("A", "p", "reactive", 0)]))
     assert c.differences.empty and c.flips.empty
+
+
+def test_an_episode_that_ran_once_is_paired_once_with_the_mean_of_the_other_sides_seeds():
+    once = {"seed_independent": True}
+    rows = [row("A", "p", "replay", 0, distance_m=100.0, **once), row("B", "p", "replay", 0, distance_m=50.0, **once)]
+    rows += [row("A", "p", "reactive", s, distance_m=100.0 + 3 * s, success=s != 2) for s in (0, 1, 2)]
+    rows += [row("B", "p", "reactive", s, distance_m=50.0) for s in (0, 1, 2)]
+    c = compare(pd.DataFrame(rows), by="traffic", a="replay", b="reactive")
+    d = c.differences.set_index("metric")
+    assert (d["pairs"] == 2).all()  # two scenarios, not six copies of the replay episodes
+    assert d.loc["distance", "diff"] == pytest.approx((3.0 + 0.0) / 2)  # A: mean(100, 103, 106) - 100
+    assert d.loc["success", "diff"] == pytest.approx(100 * (-1 / 3) / 2)
+    assert c.flips[["scenario_id", "seed", "a", "b"]].values.tolist() == [["A", "all", "success", "67% success"]]
+    assert "2 independent pairs" in comparison_markdown(c)

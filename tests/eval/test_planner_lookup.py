@@ -43,6 +43,12 @@ class Straight:
                                             np.full(30, heading), np.full(30, self.speed_mps)]))
 
 
+class DeterministicStraight(Straight):
+    """The same, saying that its plans do not depend on the episode's seed."""
+
+    deterministic = True
+
+
 def not_a_planner():
     return 42
 
