@@ -38,6 +38,10 @@ VCLASS = {
     "pedestrian": "pedestrian",
 }
 _BASE_TYPE = {"bicycle": "DEFAULT_BIKETYPE"}
+EGO_TYPE = "conplan_ego"
+"""The ego's vType (a copy of its kind's, in red): SUMO names each vehicle's own copy of it
+``conplan_ego@<ego id>`` in the FCD, since setLength gives every vehicle its own type."""
+EGO_COLOUR = (220, 30, 30, 255)
 
 
 class Actors:
@@ -53,17 +57,20 @@ class Actors:
         from_c = api.constants
         self._vars = (from_c.VAR_POSITION, from_c.VAR_ANGLE, from_c.VAR_SPEED)
 
-    def _type_for(self, kind: str) -> str:
-        type_id = f"conplan_{kind}"
+    def _type_for(self, kind: str, ego: bool = False) -> str:
+        type_id = EGO_TYPE if ego else f"conplan_{kind}"
         if type_id not in self._types:
             self.api.vehicletype.copy(_BASE_TYPE.get(kind, "DEFAULT_VEHTYPE"), type_id)
             self.api.vehicletype.setVehicleClass(type_id, VCLASS[kind])
+            if ego:
+                self.api.vehicletype.setColor(type_id, EGO_COLOUR)
             self._types.add(type_id)
         return type_id
 
     def add(self, agent_id: str, kind: str, length_m: float, width_m: float, speed_mps: float,
-            route_edges: list[str], max_speed_mps: float) -> None:
-        """Create an agent as a ghost on ``route_edges`` (its matched route, or any edge for a ghost).
+            route_edges: list[str], max_speed_mps: float, ego: bool = False) -> None:
+        """Create an agent as a ghost on ``route_edges`` (its matched route, or any edge for a ghost);
+        the ego gets the vType EGO_TYPE, so that SUMO's outputs (FCD) and its GUI mark it.
 
         ``max_speed_mps`` is the fastest it will go: SUMO's drivers accept gaps at junctions by how
         fast a foe could arrive, which for a ghost left at the vehicle type's 55 m/s is far too soon.
@@ -72,7 +79,7 @@ class Actors:
         route_id = f"conplan_r{self._route_count}"
         self._route_count += 1
         api.route.add(route_id, route_edges)
-        api.vehicle.add(agent_id, route_id, self._type_for(kind), depart="now", departLane="best",
+        api.vehicle.add(agent_id, route_id, self._type_for(kind, ego), depart="now", departLane="best",
                         departSpeed=f"{max(speed_mps, 0.0):.3f}")
         api.vehicle.setLength(agent_id, float(length_m))
         api.vehicle.setWidth(agent_id, float(width_m))

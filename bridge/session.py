@@ -65,6 +65,49 @@ def sumo_command(net_file: str | Path, options: SumoOptions, binary: str = "sumo
     return cmd
 
 
+def fcd_time_range(fcd_file: str | Path) -> tuple[float, float]:
+    """The first and last time step of a SUMO FCD file."""
+    import xml.etree.ElementTree as ET
+
+    first = last = None
+    for _, el in ET.iterparse(fcd_file, events=("end",)):
+        if el.tag == "timestep":
+            last = float(el.get("time"))
+            first = last if first is None else first
+        el.clear()
+    if first is None:
+        raise ValueError(f"{fcd_file}: no time step in the FCD output")
+    return first, last
+
+
+def write_replay_config(path: str | Path, net_file: str | Path, fcd_file: str | Path, step_s: float) -> Path:
+    """A .sumocfg with which SUMO's ``tools/fcdReplay.py`` plays ``fcd_file`` back frame by frame: the
+    net, the FCD's first and last time as begin and end, and its step length (without it SUMO steps
+    1 s and shows one frame in ten)."""
+    begin, end = fcd_time_range(fcd_file)
+    path = Path(path)
+    path.write_text(
+        "<configuration>\n"
+        f'    <input><net-file value="{Path(net_file).resolve()}"/></input>\n'
+        f'    <time><begin value="{begin:g}"/><end value="{end:g}"/><step-length value="{step_s:g}"/></time>\n'
+        "</configuration>\n")
+    return path
+
+
+def replay_command(config: str | Path, fcd_file: str | Path) -> str:
+    """The shell command that replays ``fcd_file`` with ``config`` in sumo-gui (fcdReplay.py starts
+    the binary that GUISIM_BINARY names, sumo-gui unless told: GUISIM_BINARY=sumo runs it headless)."""
+    import shlex
+    import sys
+
+    import sumo  # the eclipse-sumo package: SUMO's tools
+
+    home = Path(sumo.SUMO_HOME)
+    env = f"SUMO_HOME={shlex.quote(str(home))}"
+    return (f"{env} {shlex.quote(sys.executable)} {shlex.quote(str(home / 'tools' / 'fcdReplay.py'))} "
+            f"-k {shlex.quote(str(Path(config).resolve()))} -f {shlex.quote(str(Path(fcd_file).resolve()))}")
+
+
 _ACTIVE: list[SumoSession] = []
 
 

@@ -54,8 +54,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = run_episode(recording, scenario, planner, config)
     print(format_episode(result.row()))
     if args.fcd:
-        print(f"\nFCD written to {args.fcd}. Watch it in sumo-gui with SUMO's replay tool:\n"
-              f"  python $SUMO_HOME/tools/fcdReplay.py -f {args.fcd} -k '' -n {recording.net_path}")
+        from bridge.session import replay_command, write_replay_config
+
+        name = args.fcd.name[: -len(".fcd.xml")] if args.fcd.name.endswith(".fcd.xml") else args.fcd.stem
+        config_path = write_replay_config(args.fcd.with_name(f"{name}.sumocfg"), recording.net_path, args.fcd,
+                                          config.dt_s)
+        print(f"\nFCD written to {args.fcd} (the ego is vType conplan_ego), and {config_path} to replay it. "
+              f"Watch it in sumo-gui:\n  {replay_command(config_path, args.fcd)}")
     if args.json:
         Path(args.json).write_text(json.dumps(result.row(), indent=1, default=float))
         print(f"metrics written to {args.json}")
