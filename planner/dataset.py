@@ -68,8 +68,9 @@ class DataConfig:
     def from_dict(d: dict) -> DataConfig:
         d = dict(d)
         vectorize_fields = dict(d.get("vectorize", {}))
-        # Checkpoints written before stop candidates and recovery samples existed planned without them.
+        # Checkpoints written before stop candidates, recovery samples and signals planned without them.
         vectorize_fields.setdefault("stop_decels_mps2", ())
+        vectorize_fields.setdefault("signal_features", False)
         d["vectorize"] = VectorizeConfig(**vectorize_fields)
         d["recovery"] = RecoveryConfig(**d.get("recovery", {"fraction": 0.0}))
         return DataConfig(**d)

@@ -307,7 +307,9 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
         train_ds = build_dataset(train_data, config.data, cache)
         val_ds = build_dataset(val_data, config.data, cache) if val_data else train_ds
         kinds = label_kinds(config.variant)
-        model = ConstraintPlanner(config.model, use_constraint=uses_constraint(config.variant))
+        # The network's input width follows the vectorisation (signal columns or not).
+        model_config = replace(config.model, num_features=config.data.vectorize.num_features)
+        model = ConstraintPlanner(model_config, use_constraint=uses_constraint(config.variant))
         opt = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
         start_epoch, best_score, best_closed = 0, math.inf, -math.inf
         if config.resume:

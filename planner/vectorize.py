@@ -8,7 +8,10 @@ A vector is one pair of consecutive polyline points (VectorNet): ``[xs, ys, xe, 
 in the ego frame (ego at the origin, heading +x), with the index of its polyline kept beside it in
 an integer array (an arbitrary integer is no feature for the network). Polylines, in order: the ego's
 1 s history (always polyline 0), the other agents' histories, then the map segments within
-``map_radius_m`` of the ego, nearest first.
+``map_radius_m`` of the ego, nearest first, then (``signal_features``) one vector per traffic-light
+link within that radius: its stop line's last 2 m along the approach lane, with the link's state
+(stop: red, amber or red-amber; go: green) and the time to its next switch. A dataset without
+signals gives no such vectors, and the signal columns of every other vector are 0.
 
 The map polylines (lane centre lines, lane boundaries, crossings) are resampled and split into
 segments once per RoadMap (cached); per step only the selection by radius and the transform to the
@@ -25,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.kinematics import DEFAULT_LIMITS, BicycleLimits
-from planner.scene import DT_S, HISTORY_S, HORIZON_S, SCENE_RADIUS_M, Scene
+from planner.scene import DT_S, HISTORY_S, HORIZON_S, SCENE_RADIUS_M, STOP_STATES, Scene
 from planner.stops import STOP_DECELS_MPS2, stop_candidates
 from sumo_scenarios.geometry import wrap_angle
 from sumo_scenarios.log import KINDS
@@ -36,11 +39,19 @@ from sumo_scenarios.route import Polyline
 # lane width, their own direction and the on-route flag.
 X0, Y0, X1, Y1, SPEED, SPEED_LIMIT, TIME, LENGTH, WIDTH, COS, SIN, ON_ROUTE = range(12)
 KIND_NAMES = ("ego", *KINDS)
-POLYLINE_TYPES = ("agent", "lane_centre", "lane_boundary", "crossing")
+POLYLINE_TYPES = ("agent", "lane_centre", "lane_boundary", "crossing", "signal")
 KIND_COLUMN = 12
 TYPE_COLUMN = KIND_COLUMN + len(KIND_NAMES)
-NUM_FEATURES = TYPE_COLUMN + len(POLYLINE_TYPES)
-AGENT, LANE_CENTRE, LANE_BOUNDARY, CROSSING = range(len(POLYLINE_TYPES))
+AGENT, LANE_CENTRE, LANE_BOUNDARY, CROSSING, SIGNAL = range(len(POLYLINE_TYPES))
+LEGACY_NUM_FEATURES = TYPE_COLUMN + SIGNAL
+"""The columns of checkpoints written before signals: up to the crossing type."""
+SIGNAL_STOP, SIGNAL_GO, SIGNAL_SWITCH = range(TYPE_COLUMN + len(POLYLINE_TYPES), TYPE_COLUMN + len(POLYLINE_TYPES) + 3)
+NUM_FEATURES = SIGNAL_SWITCH + 1
+SIGNAL_SWITCH_SCALE_S = 10.0
+SIGNAL_SWITCH_MAX_S = 30.0
+"""The time to a link's next switch enters in units of 10 s, capped at 30 s (and where unknown)."""
+SIGNAL_LINE_M = 2.0
+MAX_SIGNAL_LINKS = 32
 
 VECTOR_SPACING_M = 2.0
 """Map polylines are resampled at this spacing (VectorNet samples key points at equal distances)."""
@@ -77,6 +88,7 @@ class VectorizeConfig:
     target_accel_mps2: float = DEFAULT_LIMITS.max_accel_mps2
     branch_length_m: float = BRANCH_LENGTH_M
     stop_decels_mps2: tuple[float, ...] = STOP_DECELS_MPS2  # planner.stops; () adds no stop candidates
+    signal_features: bool = True  # traffic-light vectors and columns; False: the columns before signals
 
     def __post_init__(self):
         if self.history_steps < 1 or self.max_segment_vectors < 1 or self.max_map_polylines < 0:
@@ -92,6 +104,10 @@ class VectorizeConfig:
     def horizon_steps(self) -> int:
         return int(round(self.horizon_s / DT_S))
 
+    @property
+    def num_features(self) -> int:
+        return NUM_FEATURES if self.signal_features else LEGACY_NUM_FEATURES
+
     def reach_m(self, speed_mps: float) -> float:
         """How far ahead a target can lie: v T + a T^2 / 2 + margin."""
         t = self.horizon_s
@@ -102,7 +118,7 @@ class VectorizeConfig:
 class SceneVectors:
     """The model input of one scene. ``ego_pose`` ``[x, y, heading]`` (map frame) defines the ego frame."""
 
-    vectors: np.ndarray = field(repr=False)  # (V, NUM_FEATURES) float32, ego frame
+    vectors: np.ndarray = field(repr=False)  # (V, config.num_features) float32, ego frame
     polyline: np.ndarray = field(repr=False)  # (V,) int64, polyline index of each vector, sorted
     polyline_ids: tuple[str, ...] = field(repr=False)  # (P,) agent ids, then map segment ids
     polyline_types: np.ndarray = field(repr=False)  # (P,) int64, index into POLYLINE_TYPES
@@ -372,6 +388,34 @@ def _agent_vectors(states: np.ndarray, valid: np.ndarray, sizes: np.ndarray, kin
     return feats[pair], idx[pair]
 
 
+def _signal_vectors(scene: Scene, radius_m: float) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Map-frame vectors (L, NUM_FEATURES) of the traffic-light links within ``radius_m`` of the ego,
+    nearest first (at most ``MAX_SIGNAL_LINKS``), and their polyline ids."""
+    sig = scene.signals
+    if not len(sig):
+        return np.zeros((0, NUM_FEATURES)), ()
+    d2 = ((sig.stop_xy - scene.ego_now[:2]) ** 2).sum(axis=1)
+    sel = np.flatnonzero(d2 <= radius_m ** 2)
+    sel = sel[np.argsort(d2[sel], kind="stable")][:MAX_SIGNAL_LINKS]
+    out = np.zeros((len(sel), NUM_FEATURES))
+    on_route = set(sig.on_route(tuple(scene.route_lanes)).tolist())
+    for row, i in enumerate(sel):
+        shape = np.asarray(scene.roadmap.lanes[sig.from_lanes[i]].shape, dtype=float)
+        direction = shape[-1] - shape[-2]
+        direction /= max(float(np.linalg.norm(direction)), 1e-9)
+        out[row, X0:Y0 + 1] = sig.stop_xy[i] - SIGNAL_LINE_M * direction
+        out[row, X1:Y1 + 1] = sig.stop_xy[i]
+        out[row, COS], out[row, SIN] = direction
+        out[row, ON_ROUTE] = float(i in on_route)
+        out[row, TYPE_COLUMN + SIGNAL] = 1.0
+        out[row, SIGNAL_STOP] = float(sig.states[i] in STOP_STATES)
+        out[row, SIGNAL_GO] = float(sig.states[i] in "gGs")
+        switch = float(sig.time_to_switch_s[i])
+        out[row, SIGNAL_SWITCH] = min(switch if np.isfinite(switch) else SIGNAL_SWITCH_MAX_S,
+                                      SIGNAL_SWITCH_MAX_S) / SIGNAL_SWITCH_SCALE_S
+    return out, tuple(f"signal:{sig.tls_ids[i]}:{i}" for i in sel)
+
+
 def vectorize(scene: Scene, config: VectorizeConfig = VectorizeConfig()) -> SceneVectors:
     """The model input of ``scene``: its agents and nearby map as vectors in the ego frame, and the
     target candidates."""
@@ -400,8 +444,11 @@ def vectorize(scene: Scene, config: VectorizeConfig = VectorizeConfig()) -> Scen
         counts)
     n_agents = len(states)
     map_idx = n_agents + np.repeat(np.arange(len(sel)), counts)
+    signal_attrs, signal_ids = (_signal_vectors(scene, config.map_radius_m) if config.signal_features
+                                else (np.zeros((0, NUM_FEATURES)), ()))
+    signal_idx = n_agents + len(sel) + np.arange(len(signal_ids))
 
-    vectors = np.concatenate([agent_feats, map_attrs], axis=0)
+    vectors = np.concatenate([agent_feats, map_attrs, signal_attrs], axis=0)
     vectors[:, X0:Y0 + 1] = to_ego_frame(vectors[:, X0:Y0 + 1], pose)
     vectors[:, X1:Y1 + 1] = to_ego_frame(vectors[:, X1:Y1 + 1], pose)
     n_agent_vec = len(agent_feats)
@@ -413,16 +460,16 @@ def vectorize(scene: Scene, config: VectorizeConfig = VectorizeConfig()) -> Scen
     vectors[n_agent_vec:, COS] = mc * c + ms * s
     vectors[n_agent_vec:, SIN] = -mc * s + ms * c
 
-    ids = (scene.ego_id, *ag.ids, *feats.ids[sel].tolist())
-    types = np.concatenate([np.full(n_agents, AGENT), feats.types[sel]]).astype(np.int64)
+    ids = (scene.ego_id, *ag.ids, *feats.ids[sel].tolist(), *signal_ids)
+    types = np.concatenate([np.full(n_agents, AGENT), feats.types[sel], np.full(len(signal_ids), SIGNAL)]).astype(np.int64)
     targets = to_ego_frame(target_candidates(scene, config), pose)
     accel, yaw_rate = current_controls(scene.ego_states, scene.ego_valid, scene.dt_s)
     steps = config.horizon_steps
     stops = (stop_candidates(scene, steps, config.stop_decels_mps2) if config.stop_decels_mps2
              else np.zeros((0, steps, 4)))
     return SceneVectors(
-        vectors=vectors.astype(np.float32),
-        polyline=np.concatenate([agent_idx, map_idx]).astype(np.int64),
+        vectors=vectors[:, : config.num_features].astype(np.float32),
+        polyline=np.concatenate([agent_idx, map_idx, signal_idx]).astype(np.int64),
         polyline_ids=ids,
         polyline_types=types,
         targets=targets.astype(np.float32),

@@ -136,3 +136,44 @@ def test_current_controls_come_from_the_last_two_steps():
     accel, yaw_rate = current_controls(hist, np.ones(11, dtype=bool), 0.1)
     assert accel == pytest.approx(1.0) and yaw_rate == pytest.approx(0.2)
     assert current_controls(hist, np.r_[np.ones(9), 0, 1].astype(bool), 0.1) == (0.0, 0.0)
+
+
+def _with_signals(scene, states: str, switch_s):
+    """``scene`` with two lights at x = 100 m: one on the ego's route (E0_0 -> E1_0), one on the
+    opposite lane."""
+    from dataclasses import replace
+
+    from planner.scene import SignalState
+
+    signals = SignalState(("J", "J"), ("E0_0", "E0_1"), ("", ""), ("E1_0", "E0_1"), states,
+                          np.asarray(switch_s, dtype=float), np.array([[100.0, -1.6], [100.0, 1.6]]))
+    return replace(scene, signals=signals)
+
+
+def test_traffic_lights_are_vectors_at_their_stop_lines_with_state_and_time_to_switch(roadmap):
+    from planner.vectorize import SIGNAL, SIGNAL_GO, SIGNAL_STOP, SIGNAL_SWITCH
+
+    scene = _with_signals(make_scene(roadmap, ego=(70.0, -1.6, 0.0, 10.0)), "rG", [4.0, np.inf])
+    sv = vectorize(scene)
+    signal = np.flatnonzero(sv.polyline_types == SIGNAL)
+    assert [sv.polyline_ids[i] for i in signal] == ["signal:J:0", "signal:J:1"]
+    rows = sv.vectors[np.isin(sv.polyline, signal)]
+    assert rows.shape == (2, NUM_FEATURES)
+    red, green = rows
+    np.testing.assert_allclose(red[[0, 1, 2, 3]], [28.0, 0.0, 30.0, 0.0], atol=1e-5)  # the last 2 m to the stop line
+    assert (red[SIGNAL_STOP], red[SIGNAL_GO], red[ON_ROUTE], red[TYPE_COLUMN + SIGNAL]) == (1.0, 0.0, 1.0, 1.0)
+    assert red[SIGNAL_SWITCH] == pytest.approx(0.4)
+    assert (green[SIGNAL_STOP], green[SIGNAL_GO], green[ON_ROUTE]) == (0.0, 1.0, 0.0)
+    assert green[SIGNAL_SWITCH] == pytest.approx(3.0)  # unknown: the cap
+    others = sv.vectors[~np.isin(sv.polyline, signal)]
+    assert not others[:, [SIGNAL_STOP, SIGNAL_GO, SIGNAL_SWITCH, TYPE_COLUMN + SIGNAL]].any()
+
+
+def test_without_signal_features_vectors_keep_the_columns_before_signals(roadmap):
+    from planner.vectorize import LEGACY_NUM_FEATURES
+
+    scene = _with_signals(make_scene(roadmap, ego=(70.0, -1.6, 0.0, 10.0)), "rr", [4.0, 4.0])
+    legacy, full = vectorize(scene, VectorizeConfig(signal_features=False)), vectorize(scene)
+    assert legacy.vectors.shape[1] == LEGACY_NUM_FEATURES == 23
+    assert full.num_polylines == legacy.num_polylines + 2
+    np.testing.assert_array_equal(full.vectors[: len(legacy.vectors), :LEGACY_NUM_FEATURES], legacy.vectors)
