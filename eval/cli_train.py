@@ -23,6 +23,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
             overrides[name] = str(value) if isinstance(value, Path) else value
     if args.no_oversample:
         overrides["oversample"] = False
+    if args.loss_weight:
+        from dataclasses import replace
+
+        from planner.losses import LossWeights
+
+        overrides["loss"] = replace(LossWeights(), **dict(args.loss_weight))
     if args.recovery_fraction is not None or args.recovery_speed is not None:
         from dataclasses import replace
 
@@ -43,6 +49,19 @@ def _cmd_train(args: argparse.Namespace) -> int:
     best = train_from_cli(args.variant, args.seed, args.data, args.epochs, args.out, closed_loop, **overrides)
     print(f"best checkpoint: {best}")
     return 0
+
+
+def loss_weight(text: str) -> tuple[str, float]:
+    """``TERM=W``: a field of LossWeights and a weight of at least 0."""
+    from dataclasses import fields
+
+    from planner.losses import LossWeights
+
+    names = [f.name for f in fields(LossWeights)]
+    name, sep, value = text.partition("=")
+    if not sep or name.strip() not in names:
+        raise argparse.ArgumentTypeError(f"expected TERM=WEIGHT with TERM one of {', '.join(names)}, got {text!r}")
+    return name.strip(), cli_args.non_negative(value)
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -95,6 +114,9 @@ def register(sub) -> None:
                             "(only the candidate nearest the log)")
     train.add_argument("--no-oversample", action="store_true",
                        help="draw every sample equally often (default: departures x4, turns x2)")
+    train.add_argument("--loss-weight", type=loss_weight, action="append", default=[], metavar="TERM=W",
+                       help="a loss term's weight, repeatable (the fields of planner.losses.LossWeights, "
+                            "e.g. target_reach=1.0)")
     train.add_argument("--recovery-fraction", type=cli_args.fraction, default=None,
                        help="share of moving samples that get a perturbed copy with a way back (default 0.5; 0 = off)")
     train.add_argument("--recovery-speed", type=cli_args.non_negative, default=None, metavar="MPS",
