@@ -13,7 +13,10 @@ Each figure is one failure that issue 10 found in checkpoints whose open-loop lo
 - reward top: the share of scenes where argmax r is the candidate nearest the log (min ADE);
 - endpoint gap: how far the motion candidates end from targets the vehicle can reach in the horizon;
 - constraint AUROC: how well 1 - c ranks violators (collision, off-road, stuck) first, on logged
-  states and on the states a closed-loop replay episode of the checkpoint visits;
+  states and on the states a closed-loop replay episode of the checkpoint visits; there also the
+  share of chosen plans that collide or leave the road against the replayed futures, and of those
+  the share where another candidate would not have (a scoring failure rather than a missing
+  candidate);
 - stopped car: a car standing 12 m ahead on a straight road: does the chosen plan stop before it?
 """
 
@@ -210,6 +213,7 @@ def closed_loop_auroc(checkpoint: Path, scenarios: str, cache: str | None) -> di
     from sumo_scenarios.geometry import boxes_offroad
 
     c_on, y_on, c_off, y_off = [], [], [], []
+    chosen_bad, safe_left = [], []
     pairs = select_scenarios(scenarios, cache)
     for rec, sc in pairs:
         planner = LearnedPlanner(checkpoint)
@@ -224,6 +228,9 @@ def closed_loop_auroc(checkpoint: Path, scenarios: str, cache: str | None) -> di
             boxes = np.concatenate([st[..., :3], np.broadcast_to(tr.agent_sizes[:, None], st.shape[:-1] + (2,))], axis=-1)
             boxes[~tr.agent_valid[:, step + 1: step + 1 + t]] = np.nan
             bad = collides(plan.candidates, tr.ego_size, boxes) | offroad(plan.candidates, tr.ego_size, area)
+            chosen_bad.append(bool(bad[plan.chosen]))
+            if bad[plan.chosen]:
+                safe_left.append(bool((~bad).any()))
             on_road = not boxes_offroad(area, np.concatenate([tr.ego_states[step, :3], tr.ego_size])[None])[0]
             (c_on if on_road else c_off).extend(plan.constraints.tolist())
             (y_on if on_road else y_off).extend(bad.astype(int).tolist())
@@ -232,6 +239,8 @@ def closed_loop_auroc(checkpoint: Path, scenarios: str, cache: str | None) -> di
         "constraint_auroc_closed_loop_on_road": auroc(1.0 - np.asarray(c_on), np.asarray(y_on, dtype=np.int64)),
         "constraint_auroc_closed_loop_off_road": auroc(1.0 - np.asarray(c_off), np.asarray(y_off, dtype=np.int64)),
         "closed_loop_plans_off_road_share": float(len(y_off) / max(len(y_on) + len(y_off), 1)),
+        "closed_loop_chosen_bad_share": float(np.mean(chosen_bad)) if chosen_bad else float("nan"),
+        "closed_loop_safe_alternative_share": float(np.mean(safe_left)) if safe_left else float("nan"),
     }
 
 

@@ -67,3 +67,21 @@ def test_every_logged_figure_is_measured_on_the_tiny_recording(tmp_path, tiny_re
     assert figures["recovery_plans"] <= 4 * figures["straight_scenes"]  # four perturbations of the fast ones
     assert 0.0 <= figures["reward_top_is_nearest"] <= 1.0 and figures["endpoint_gap_m"] >= 0.0
     assert 0.0 <= figures["constraint_auroc_logged"] <= 1.0
+
+
+@pytest.mark.sumo
+def test_closed_loop_figures_come_from_replay_episodes_of_the_checkpoint(tmp_path, tiny_recording, tiny_cache):
+    import torch
+
+    from eval.diagnose import closed_loop_auroc
+    from planner.checkpoint import planner_payload, save_checkpoint
+    from planner.dataset import DataConfig
+    from planner.model import ConstraintPlanner, ModelConfig
+
+    torch.manual_seed(0)
+    path = save_checkpoint(tmp_path / "c.pt", planner_payload(ConstraintPlanner(ModelConfig()), "collision", DataConfig()))
+    figures = closed_loop_auroc(path, tiny_recording.scenarios[0].id, str(tiny_cache))
+    assert figures["closed_loop_episodes"] == 1.0
+    assert 0.0 <= figures["closed_loop_chosen_bad_share"] <= 1.0
+    share = figures["closed_loop_safe_alternative_share"]
+    assert math.isnan(share) or 0.0 <= share <= 1.0
