@@ -119,10 +119,15 @@ class Actors:
         self.api.vehicle.setRoute(agent_id, list(route_edges[route_edges.index(edge):]))
         return True
 
-    def release(self, agent_id: str, speed_mps: float, desired_speed_mps: float, speed_factor: float) -> None:
+    def release(self, agent_id: str, speed_mps: float, desired_speed_mps: float, speed_factor: float,
+                vtype: str | None = None) -> None:
         """Hand a ghost to SUMO's driver model, keeping its current speed; it then drives at most at
-        ``desired_speed_mps``, and at ``speed_factor`` times a lane's limit (fixed: no random factor)."""
+        ``desired_speed_mps``, and at ``speed_factor`` times a lane's limit (fixed: no random factor).
+        With ``vtype`` (the user's vType it was recorded with, loaded from the recording's additional
+        file) it drives as that type: its car-following model and parameters, its size."""
         vehicle = self.api.vehicle
+        if vtype is not None:
+            vehicle.setType(agent_id, vtype)
         self.set_max_speed(agent_id, desired_speed_mps)
         vehicle.setSpeedFactor(agent_id, float(speed_factor))
         vehicle.setSpeedMode(agent_id, DRIVER_SPEED_MODE)

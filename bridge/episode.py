@@ -43,10 +43,6 @@ from sumo_scenarios.geometry import boxes_overlap, make_boxes
 from sumo_scenarios.recording import Recording, Scenario
 from sumo_scenarios.sumo_frame import centre_to_front
 
-LEAD_IN_STEPS = 2
-"""Logged steps before the take-over that feasibility and comfort see, so that the planner's first
-move is judged from the car's speed and acceleration then (two steps: an acceleration and a jerk)."""
-
 
 class EpisodeTimeout(RuntimeError):
     """The episode ran past its wall-clock limit."""
@@ -203,8 +199,10 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
     planner.reset(scenario, recording)
     # SUMO's clock runs one step ahead of the log's: what is set before a step shows after it.
     extra = () if config.lateral_resolution_m is None else ("--lateral-resolution", f"{config.lateral_resolution_m:g}")
+    own = () if recording.additional_path is None else (recording.additional_path,)
     options = SumoOptions(seed=config.seed, step_s=dt, begin_s=t0, car_follow_model=config.car_follow_model,
-                          fcd_file=config.fcd_file, extra_args=extra)
+                          fcd_file=config.fcd_file, extra_args=extra, additional_files=own)
+    vtypes = recording.vtypes()
     route = scenario_route(roadmap, scenario)
     links = roadmap.signal_links
     on_route = route_link_indices([x.from_lane for x in links], [x.via_lane for x in links],
@@ -281,7 +279,7 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
                 continue
             _release(api, actors, mode, tracks, k, ego, ego_state, states[:, k], valid[:, k], sim_states,
                      in_sumo & candidate & ~released & sim_valid & log_valid & ~detoured, roadmap, desired,
-                     released, release_step)
+                     released, release_step, vtypes)
             if (k - history_steps) % replan_steps == 0:
                 lo = k - history_steps
                 history = StateHistory(ids, tracks.kinds, states[:, lo: k + 1], tracks.sizes, valid[:, lo: k + 1])
@@ -346,8 +344,9 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
 
 def _release(api, actors: Actors, mode, tracks, k: int, ego: int, ego_state: np.ndarray, now: np.ndarray,
              now_valid: np.ndarray, sim_states: np.ndarray, waiting: np.ndarray, roadmap, desired: np.ndarray,
-             released: np.ndarray, release_step: np.ndarray) -> None:
-    """Hand to SUMO's drivers the waiting ghosts that the mode's trigger and the release rules allow."""
+             released: np.ndarray, release_step: np.ndarray, vtypes: dict[str, str]) -> None:
+    """Hand to SUMO's drivers the waiting ghosts that the mode's trigger and the release rules allow,
+    each with its own vType where the recording has one for it."""
     agents = np.flatnonzero(waiting)
     if not len(agents):
         return
@@ -360,7 +359,8 @@ def _release(api, actors: Actors, mode, tracks, k: int, ego: int, ego_state: np.
         if release_blocker(api, roadmap, tracks.ids[a], tracks.states[a, k], sim_states[a], boxes[a], others, tracks.dt_s):
             continue
         limit = roadmap.lanes[api.vehicle.getLaneID(tracks.ids[a])].speed_limit_mps
-        actors.release(tracks.ids[a], tracks.states[a, k, 3], desired[a], max(1.0, desired[a] / limit))
+        actors.release(tracks.ids[a], tracks.states[a, k, 3], desired[a], max(1.0, desired[a] / limit),
+                       vtypes.get(tracks.ids[a]))
         released[a] = True
         release_step[a] = k
 
@@ -389,7 +389,6 @@ def _from_step(trace: EpisodeTrace, start: int) -> EpisodeTrace:
     release = trace.agent_release_step
     return dataclasses.replace(
         trace,
-        ego_lead_in=trace.ego_states[max(0, start - LEAD_IN_STEPS): start],
         route_front_s_m=None if trace.route_front_s_m is None else trace.route_front_s_m[start:],
         stop_lines_red=None if trace.stop_lines_red is None else trace.stop_lines_red[start:],
         signal_states=None if trace.signal_states is None else trace.signal_states[start:],

@@ -90,27 +90,34 @@ class StepMotion:
     turn_rad: np.ndarray
 
 
-def step_motion(states: np.ndarray, dt_s: float) -> StepMotion:
-    """Speed, acceleration, jerk and yaw rate of each step from positions and headings (S, 4)."""
+def step_motion(states: np.ndarray, dt_s: float, initial_speed_mps: float | None = None) -> StepMotion:
+    """Speed, acceleration, jerk and yaw rate of each step from positions and headings (S, 4). With
+    ``initial_speed_mps`` (the speed the car had at the first state) the first acceleration is the
+    first step's against it, and there is one acceleration per step."""
     disp = np.diff(states[:, :2], axis=0)
     step = np.hypot(disp[:, 0], disp[:, 1])
     turn = wrap_angle(np.diff(states[:, 2]))
     mid = states[:-1, 2] + turn / 2.0
     forward = disp[:, 0] * np.cos(mid) + disp[:, 1] * np.sin(mid) >= 0.0
     speed = np.where(forward, step, -step) / dt_s
-    accel = np.diff(speed) / dt_s
+    before = speed if initial_speed_mps is None else np.concatenate([[initial_speed_mps], speed])
+    accel = np.diff(before) / dt_s
     return StepMotion(speed, accel, np.diff(accel) / dt_s, turn / dt_s, step, turn)
 
 
 def feasibility(states: np.ndarray, dt_s: float, bounds: FeasibilityBounds = DEFAULT_FEASIBILITY) -> dict:
-    """The feasibility columns of executed states (S, 4): ``infeasible``, ``infeasible_steps`` (steps
-    at which any bound is exceeded) and the largest acceleration, jerk, yaw rate and curvature."""
-    m = step_motion(states, dt_s)
+    """The feasibility columns of executed states (S, 4) from the take-over on (the first state is the
+    car's, the rest the planner's): ``infeasible``, ``infeasible_steps`` (steps at which any bound is
+    exceeded) and the largest acceleration, jerk, yaw rate and curvature. The first step is judged
+    against the speed the car had (the first state's), so that a plan that starts at another speed
+    than the car's is a jump too; the log before the take-over is not judged (SUMO's own vehicles
+    turn tighter than a car can on small junctions, and their positions and speeds disagree there)."""
+    m = step_motion(states, dt_s, initial_speed_mps=float(states[0, 3]) if len(states) else None)
     curvature = np.abs(m.turn_rad) / np.maximum(m.step_m, 1e-9)
     bad_turn = np.abs(m.turn_rad) > bounds.max_curvature_1pm * m.step_m + bounds.heading_slack_rad
     bad = bad_turn | (np.abs(m.yaw_rate_radps) > bounds.max_yaw_rate_radps)
-    bad[1:] |= np.abs(m.accel_mps2) > bounds.max_accel_mps2
-    bad[2:] |= np.abs(m.jerk_mps3) > bounds.max_jerk_mps3
+    bad |= np.abs(m.accel_mps2) > bounds.max_accel_mps2
+    bad[1:] |= np.abs(m.jerk_mps3) > bounds.max_jerk_mps3
     moving = m.step_m > bounds.heading_slack_rad / bounds.max_curvature_1pm
     return {
         "infeasible": bool(bad.any()),

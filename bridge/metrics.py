@@ -41,9 +41,7 @@ class EpisodeTrace:
     ``ego_on_lane`` (S,) whether the ego was within its route lanes (for lateral at-fault collisions);
     ``expert_end_step`` the step of the expert's end (the scenario's ``end_s``; None: the last step),
     after which the episode may go on for its time allowance; ``agent_release_step`` (A,) the step at
-    which each agent was handed to SUMO's drivers (-1: never). ``ego_lead_in`` (K, 4) holds the ego's
-    states just before the first step (the log's, before the take-over), so that feasibility and
-    comfort judge the planner's first move from where the car was. ``route_lanes`` are the ego's route
+    which each agent was handed to SUMO's drivers (-1: never). ``route_lanes`` are the ego's route
     (the lanes whose speed limits hold for it). ``route_front_s_m`` (S,) is the
     arc length of the ego's front bumper along its route, ``stop_lines_s_m`` (L,) that of the stop
     lines of the signalised links on the route, and ``stop_lines_red`` (S, L) whether each was red;
@@ -63,7 +61,6 @@ class EpisodeTrace:
     plan_candidates: tuple[np.ndarray, ...] = field(default=(), repr=False)
     expert_end_step: int | None = None
     agent_release_step: np.ndarray | None = field(default=None, repr=False)
-    ego_lead_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)), repr=False)
     route_lanes: tuple[str, ...] = ()
     route_front_s_m: np.ndarray | None = field(default=None, repr=False)
     stop_lines_s_m: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
@@ -255,8 +252,7 @@ def episode_metrics(trace: EpisodeTrace, drivable_area, roadmap: RoadMap | None 
     collided = bool(hits)
     stuck = is_stuck(trace)
     arrival = arrived(trace.expert_states[: trace.end_step + 1, :2], trace.ego_states[:, :2])
-    driven = np.concatenate([trace.ego_lead_in, trace.ego_states])
-    feasible = feasibility(driven, trace.dt_s)
+    feasible = feasibility(trace.ego_states, trace.dt_s)
     reds = red_lights(trace)
     lanes = {} if roadmap is None else {**speed_limit_compliance(trace.ego_states, trace.dt_s, roadmap, trace.route_lanes),
                                         **driving_direction_compliance(trace.ego_states, trace.dt_s, roadmap)}
@@ -275,7 +271,7 @@ def episode_metrics(trace: EpisodeTrace, drivable_area, roadmap: RoadMap | None 
         "distance_m": distance_driven(trace),
         "risk_factor": risk_factor(trace),
         **feasible,
-        **comfort(driven, trace.dt_s),
+        **comfort(trace.ego_states, trace.dt_s),
         "red_light": bool(reds),
         "red_light_crossings": len(reds),
         "first_red_light_step": reds[0][0] if reds else -1,

@@ -15,8 +15,10 @@ from sumo_scenarios.netbuild import sumo_binary
 
 STEP_S = 0.1
 CAR_FOLLOW_MODEL = "IDM"
-"""Car-following model of the released (SUMO-driven) vehicles, with SUMO's default parameters of a
-passenger car (accel 2.6, decel 4.5 m/s², tau 1 s, minGap 2.5 m), as nuPlan's IDM agents."""
+"""Car-following model of the released (SUMO-driven) vehicles that have no vType of their own in the
+recording (converted datasets, SUMO's built-in types), with SUMO's default parameters of a passenger
+car (accel 2.6, decel 4.5 m/s², tau 1 s, minGap 2.5 m), as nuPlan's IDM agents. A vehicle recorded
+with a vType of the user's keeps it, and its model."""
 CAR_FOLLOW_MODELS = ("IDM", "EIDM", "Krauss", "ACC", "CACC", "W99")
 """The models one may choose instead (SUMO's --carfollow.model)."""
 RANDOM_CAR_FOLLOW_MODELS = ("EIDM", "Krauss", "W99")
@@ -36,6 +38,8 @@ class SumoOptions:
     car_follow_model: str = CAR_FOLLOW_MODEL
     fcd_file: Path | None = None
     extra_args: tuple[str, ...] = field(default_factory=tuple)
+    additional_files: tuple[Path, ...] = ()
+    """The recording's own SUMO additional files (traffic-light programs, vTypes: sumo_scenarios.sumo_config)."""
 
 
 def sumo_command(net_file: str | Path, options: SumoOptions, binary: str = "sumo") -> list[str]:
@@ -59,6 +63,8 @@ def sumo_command(net_file: str | Path, options: SumoOptions, binary: str = "sumo
         "--no-warnings", "true",
         "--duration-log.disable", "true",
     ]
+    if options.additional_files:
+        cmd += ["--additional-files", ",".join(str(f) for f in options.additional_files)]
     if options.fcd_file is not None:
         cmd += ["--fcd-output", str(options.fcd_file)]
     cmd += list(options.extra_args)

@@ -46,12 +46,37 @@ def _cmd_scenarios_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios_author(args: argparse.Namespace) -> int:
-    from sumo_scenarios.author import author_recording
+    import shlex
 
-    result = author_recording(args.net, args.out, duration_s=args.duration, route_files=args.routes or (),
-                              random_demand=args.random_trips, seed=args.seed, split=args.split, force=args.force)
+    from sumo_scenarios.author import author_recording
+    from sumo_scenarios.errors import DataError
+    from sumo_scenarios.sumo_config import read_sumo_config
+
+    config = read_sumo_config(args.config) if args.config else None
+    if config is None and args.net is None:
+        raise DataError("--net", None, "--net NET.net.xml or --config SIM.sumocfg")
+    if config is not None and args.net is not None:
+        raise DataError("--net", None, "either --net or --config (whose net-file it is)", "both")
+    net = args.net if config is None else config.net_file
+    routes = args.routes or (() if args.random_trips or config is None else config.route_files)
+    additional = args.additional or (() if config is None else config.additional_files)
+    begin = args.begin if args.begin is not None else (config.begin_s if config else 0.0)
+    duration = args.duration
+    if duration is None and config is not None and config.end_s is not None:
+        duration = config.end_s - begin - args.warmup
+    if duration is None:
+        raise DataError("--duration", None, "seconds to simulate (or a .sumocfg with an end time)", "none")
+    if not routes and not args.random_trips:
+        raise DataError(args.config or "--routes", "route-files", "route files (--routes, or in the .sumocfg) "
+                        "or --random-trips", "none")
+    result = author_recording(net, args.out, duration_s=duration, route_files=routes, additional_files=additional,
+                              random_demand=args.random_trips, random_trips_options=shlex.split(args.random_trips_options),
+                              begin_s=begin, warmup_s=args.warmup, seed=args.seed, family=args.family,
+                              split=args.split, force=args.force)
     print(result.report.format())
-    print(f"written to {result.recording.root}; run one with: conplan run --scenario {result.recording.root}")
+    rec = result.recording
+    print(f"written to {rec.root} (family {rec.meta.family}); run one with: conplan run --scenario {rec.root}, "
+          f"or a batch: conplan eval --scenarios {rec.meta.family}:3 ...")
     return 0
 
 
@@ -67,12 +92,24 @@ def register(sub) -> None:
     check = ssub.add_parser("check", help="validate a recording; exits non-zero on errors")
     check.add_argument("path", type=Path)
     check.set_defaults(func=_cmd_scenarios_check)
-    author = ssub.add_parser("author", help="simulate demand on your own SUMO net and make a recording")
-    author.add_argument("--net", type=Path, required=True)
-    demand = author.add_mutually_exclusive_group(required=True)
-    demand.add_argument("--routes", type=Path, nargs="+", help="SUMO route files")
+    author = ssub.add_parser("author", help="simulate demand on your own SUMO net (or .sumocfg) and make a recording")
+    author.add_argument("--config", type=cli_args.existing_file, default=None,
+                        help="your SUMO configuration (.sumocfg): net, routes, additional files, begin, end")
+    author.add_argument("--net", type=cli_args.existing_file, default=None, help="your net (without --config)")
+    demand = author.add_mutually_exclusive_group()
+    demand.add_argument("--routes", type=cli_args.existing_file, nargs="+", help="SUMO route files")
     demand.add_argument("--random-trips", action="store_true", help="random trips (SUMO's randomTrips.py)")
-    author.add_argument("--duration", type=cli_args.positive, required=True, help="seconds to simulate")
+    author.add_argument("--random-trips-options", default="",
+                        help="options passed on to randomTrips.py, e.g. '--fringe-factor 10 --period 0.5'")
+    author.add_argument("--additional", type=cli_args.existing_file, nargs="+",
+                        help="SUMO additional files (traffic-light programs, vTypes, ...)")
+    author.add_argument("--duration", type=cli_args.positive, default=None,
+                        help="seconds recorded (default: the .sumocfg's end - begin - warm-up)")
+    author.add_argument("--begin", type=cli_args.non_negative, default=None,
+                        help="simulation start, s (default: the .sumocfg's, else 0)")
+    author.add_argument("--warmup", type=cli_args.non_negative, default=0.0,
+                        help="seconds simulated before the recording starts, so that the net is full")
+    author.add_argument("--family", default=None, help="the family (default: the name of --out's folder)")
     author.add_argument("--seed", type=cli_args.seed, default=0)
     author.add_argument("--split", choices=("train", "val", "test"), default=None)
     author.add_argument("--out", type=cli_args.output_dir, required=True, help="the recording directory to write")

@@ -1,8 +1,9 @@
 """The log: one row per agent per frame, stored as Parquet, with its schema checked on read and write.
 
 Columns: ``frame, t, agent_id, kind, x, y, heading, speed, length, width`` (+ optional
-``vx, vy, ax, ay``). ``x, y`` is the box centre in the map frame (m), ``heading`` radians
-counter-clockwise from +x, ``speed`` m/s, ``t`` seconds.
+``vx, vy, ax, ay``, and ``vtype``, the SUMO vType id of a vehicle that SUMO drove when the log was
+recorded). ``x, y`` is the box centre in the map frame (m), ``heading`` radians counter-clockwise
+from +x, ``speed`` m/s, ``t`` seconds.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ REQUIRED_COLUMNS: dict[str, str] = {
     "length": "float64",
     "width": "float64",
 }
-OPTIONAL_COLUMNS: dict[str, str] = {"vx": "float64", "vy": "float64", "ax": "float64", "ay": "float64"}
+OPTIONAL_COLUMNS: dict[str, str] = {"vx": "float64", "vy": "float64", "ax": "float64", "ay": "float64",
+                                    "vtype": "string"}
 _FLOAT_COLUMNS = [c for c, d in {**REQUIRED_COLUMNS, **OPTIONAL_COLUMNS}.items() if d == "float64"]
 
 
@@ -67,6 +69,8 @@ def validate_log(df: pd.DataFrame, source: str | Path = "<log>") -> pd.DataFrame
         raise DataError(source, "frame", "an integer frame number", f"{out['frame'].iloc[row]!r} in row {row}")
     out["frame"] = frames.astype("int64")
     out["agent_id"] = out["agent_id"].astype(str).astype("string")
+    if "vtype" in out.columns:
+        out["vtype"] = out["vtype"].fillna("").astype(str).astype("string")
     out["kind"] = out["kind"].astype(str).astype("string")
     unknown = ~out["kind"].isin(KINDS)
     if unknown.any():

@@ -16,7 +16,8 @@ from pathlib import Path
 
 from sumo_scenarios.errors import DataError
 
-RECORDING_FILES = ("recording.json", "log.parquet", "map.net.xml", "quality.json", "signals.parquet")
+RECORDING_FILES = ("recording.json", "log.parquet", "map.net.xml", "quality.json", "signals.parquet",
+                   "additional.add.xml")
 """What a conversion (or ``scenarios author``) writes into a recording directory."""
 
 

@@ -85,9 +85,29 @@ def _positive(value: str | None, path: Path, field: str) -> float | None:
     return v
 
 
+TRUCK_LENGTH_M = 7.0
+"""A vType without a vClass that is at least this long is a truck (a bus when its id says so): SUMO
+would drive it as a passenger car, but it is no car for the collision checks or the tables."""
+_KIND_WORDS = (("bus", "bus"), ("coach", "bus"), ("truck", "truck"), ("lorry", "truck"), ("trailer", "truck"),
+               ("delivery", "truck"), ("moto", "motorcycle"), ("moped", "motorcycle"), ("bike", "bicycle"),
+               ("bicycle", "bicycle"), ("ped", "pedestrian"))
+"""Words in a vType's id that name its kind, when it has no vClass (``truck/trailer``, ``bus``)."""
+
+
+def kind_without_vclass(type_id: str, length_m: float | None) -> str:
+    """The kind of a vType that names no vClass: from a word of its id, else its length (a truck at
+    TRUCK_LENGTH_M or more), else a car (SUMO's default class)."""
+    lowered = type_id.lower()
+    for word, kind in _KIND_WORDS:
+        if word in lowered:
+            return kind
+    return "truck" if length_m is not None and length_m >= TRUCK_LENGTH_M else "car"
+
+
 def read_vtypes(files: Iterable[str | Path]) -> dict[str, tuple[str, float, float]]:
     """``{vtype_id: (kind, length_m, width_m)}`` of the vTypes in route/additional files, plus
-    SUMO's built-in types; unset sizes take SUMO's default for the vClass.
+    SUMO's built-in types; unset sizes take SUMO's default for the vClass. The kind comes from the
+    vClass, or, where a vType has none, from its id and size (kind_without_vclass).
     """
     found: dict[str, tuple[str, str | None, str | None, Path]] = {
         tid: (vclass, None, None, Path("<SUMO built-in>")) for tid, vclass in BUILTIN_VTYPE_VCLASS.items()
@@ -100,20 +120,21 @@ def read_vtypes(files: Iterable[str | Path]) -> dict[str, tuple[str, float, floa
                     tid = el.get("id")
                     if not tid:
                         raise DataError(path, "vType.id", "an id on every vType", "none")
-                    found[tid] = (el.get("vClass", "passenger"), el.get("length"), el.get("width"), path)
+                    found[tid] = (el.get("vClass"), el.get("length"), el.get("width"), path)
                 elif el.tag in _DEMAND_TAGS:
                     el.clear()  # route files can hold many vehicles: keep only the vTypes in memory
         except ET.ParseError as exc:
             raise DataError(path, None, "well-formed XML", str(exc)) from exc
     out = {}
     for tid, (vclass, length, width, path) in found.items():
-        if vclass not in VCLASS_KIND:
+        if vclass is not None and vclass not in VCLASS_KIND:
             raise DataError(path, f"vType {tid}.vClass", f"a road class ({', '.join(sorted(VCLASS_KIND))})",
                             repr(vclass))
-        default_l, default_w = SUMO_DEFAULT_SIZE_M[vclass]
+        default_l, default_w = SUMO_DEFAULT_SIZE_M[vclass or "passenger"]
+        length_m = _positive(length, path, f"vType {tid}.length")
         out[tid] = (
-            VCLASS_KIND[vclass],
-            _positive(length, path, f"vType {tid}.length") or default_l,
+            VCLASS_KIND[vclass] if vclass is not None else kind_without_vclass(tid, length_m),
+            length_m or default_l,
             _positive(width, path, f"vType {tid}.width") or default_w,
         )
     return out
@@ -129,13 +150,15 @@ def sumo_command(
     step_s: float = 0.1,
     additional_files: Sequence[str | Path] = (),
     extra_args: Sequence[str] = (),
+    begin_s: float = 0.0,
 ) -> list[str]:
-    """The argument list (without the program) of a headless, deterministic recording run."""
+    """The argument list (without the program) of a headless, deterministic recording run from
+    ``begin_s`` for ``duration_s``."""
     args = ["--net-file", str(net_file), "--route-files", ",".join(map(str, route_files))]
     if additional_files:
         args += ["--additional-files", ",".join(map(str, additional_files))]
     args += [
-        "--begin", "0", "--end", f"{duration_s:g}", "--step-length", f"{step_s:g}",
+        "--begin", f"{begin_s:g}", "--end", f"{begin_s + duration_s:g}", "--step-length", f"{step_s:g}",
         "--seed", str(int(seed)),
         "--fcd-output", str(fcd_file), "--fcd-output.attributes", FCD_ATTRIBUTES,
         "--precision", "3",  # mm positions: SUMO's default of cm is coarse for overlap checks
@@ -186,6 +209,7 @@ def fcd_to_log(fcd_file: str | Path, vtypes: dict[str, tuple[str, float, float]]
     df = pd.DataFrame({
         "frame": frame, "t": np.round(frame * step_s, 6), "agent_id": cols["agent_id"], "kind": kind,
         "x": x, "y": y, "heading": heading, "speed": np.array(cols["speed"]), "length": length, "width": width,
+        "vtype": types,
     })
     return validate_log(df, fcd_file)
 
@@ -207,9 +231,10 @@ def record_traffic(
     step_s: float = 0.1,
     additional_files: Sequence[str | Path] = (),
     extra_args: Sequence[str] = (),
+    begin_s: float = 0.0,
 ) -> RecordedTraffic:
-    """Simulate ``route_files`` on ``net_file`` for ``duration_s``: the traffic as a log and every
-    switch of the traffic lights as a signal log.
+    """Simulate ``route_files`` on ``net_file`` from ``begin_s`` for ``duration_s``: the traffic as a
+    log and every switch of the traffic lights as a signal log.
 
     Deterministic under ``seed``. Sizes and kinds come from the vTypes of the route and additional
     files (SUMO's vClass defaults where a size is not given).
@@ -223,7 +248,7 @@ def record_traffic(
         lights.write_text(f'<additional><timedEvent type="SaveTLSSwitchStates" dest="{switches}"/></additional>\n')
         run_sumo_program("sumo", sumo_command(net_file, route_files, fcd, duration_s=duration_s, seed=seed,
                                               step_s=step_s, additional_files=[*additional_files, lights],
-                                              extra_args=extra_args), timeout_s=SUMO_TIMEOUT_S)
+                                              extra_args=extra_args, begin_s=begin_s), timeout_s=SUMO_TIMEOUT_S)
         log = fcd_to_log(fcd, vtypes, step_s)
         signals = tls_switches_to_signals(switches) if switches.is_file() else None
         return RecordedTraffic(log, signals if signals is not None and len(signals) else None)
@@ -243,13 +268,16 @@ def random_trips(
     seed: int,
     vclass: str = "passenger",
     extra: Sequence[str] = (),
+    begin_s: float = 0.0,
 ) -> Path:
     """Routes of random trips on ``net_file`` (SUMO's randomTrips.py, routed by duarouter), one
-    vehicle of ``vclass`` every ``period_s`` from 0 to ``duration_s``; written atomically to ``out_routes``.
+    vehicle of ``vclass`` every ``period_s`` from ``begin_s`` for ``duration_s``; written atomically to
+    ``out_routes``. ``extra`` options go to randomTrips.py after these, so that they override them
+    (``--fringe-factor 10``, ``--period 0.5``, ``--vehicle-class truck``).
     """
     import sumo  # the eclipse-sumo package: where SUMO's tools live
 
-    net_file = require_file(net_file, "SUMO net (.net.xml)")
+    net_file = require_file(net_file, "SUMO net (.net.xml)").resolve()  # randomTrips runs elsewhere
     out_routes = Path(out_routes)
     script = Path(sumo.SUMO_HOME) / "tools" / "randomTrips.py"
     out_routes.parent.mkdir(parents=True, exist_ok=True)
@@ -257,7 +285,7 @@ def random_trips(
         routes = Path(tmp) / "routes.rou.xml"
         cmd = [sys.executable, str(script), "--net-file", str(net_file),
                "--output-trip-file", str(Path(tmp) / "trips.xml"), "--route-file", str(routes),
-               "--begin", "0", "--end", f"{duration_s:g}", "--period", f"{period_s:g}",
+               "--begin", f"{begin_s:g}", "--end", f"{begin_s + duration_s:g}", "--period", f"{period_s:g}",
                "--seed", str(int(seed)), "--vehicle-class", vclass, "--vclass", vclass, *map(str, extra)]
         env = {**os.environ, "SUMO_HOME": str(sumo.SUMO_HOME)}
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp,

@@ -6,6 +6,8 @@ Layout of a recording directory::
     log.parquet      the log (see sumo_scenarios.log)
     <map>.net.xml    the SUMO net, in the log's frame
     signals.parquet  optional: the traffic lights' states over time (see sumo_scenarios.signals)
+    additional.add.xml  optional: the user's traffic-light programs, vTypes and the like, which
+                     every episode loads (see sumo_scenarios.sumo_config)
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from sumo_scenarios.errors import DataError, require_file
 from sumo_scenarios.log import read_log, validate_log
 from sumo_scenarios.roadmap import RoadMap, load_roadmap
 from sumo_scenarios.signals import SIGNALS_FILE, SignalTimeline, read_signals, validate_signals
+from sumo_scenarios.sumo_config import ADDITIONAL_FILE
 from sumo_scenarios.tracks import Tracks, tracks_from_log
 
 SPLITS = ("train", "val", "test")
@@ -138,6 +141,19 @@ class Recording:
         return load_roadmap(self.net_path)
 
     @property
+    def additional_path(self) -> Path | None:
+        """The SUMO additional file that episodes load (None when the recording has none)."""
+        path = self.root / ADDITIONAL_FILE
+        return path if path.is_file() else None
+
+    def vtypes(self) -> dict[str, str]:
+        """Agent id -> the SUMO vType it was recorded with, for the agents whose vType the recording's
+        additional file defines (its own vTypes, which SUMO's drivers then keep)."""
+        if self.additional_path is None or "vtype" not in self.log.columns:
+            return {}
+        return _cached_vtypes(str(self.root / "log.parquet"), str(self.additional_path))
+
+    @property
     def signals(self) -> SignalTimeline | None:
         """The logged traffic-light states (None when the recording has no signal log)."""
         path = self.root / SIGNALS_FILE
@@ -153,6 +169,15 @@ class Recording:
 @functools.lru_cache(maxsize=8)
 def _cached_log(path: str) -> pd.DataFrame:
     return read_log(path)
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_vtypes(log_path: str, additional_path: str) -> dict[str, str]:
+    import xml.etree.ElementTree as ET
+
+    defined = {el.get("id") for el in ET.parse(additional_path).getroot().iter("vType")}
+    first = _cached_log(log_path).drop_duplicates("agent_id")
+    return {a: v for a, v in zip(first["agent_id"], first["vtype"], strict=True) if v in defined}
 
 
 @functools.lru_cache(maxsize=8)
@@ -198,11 +223,13 @@ def write_recording(
     net_file: str | Path,
     scenarios: list[Scenario] | tuple[Scenario, ...] = (),
     signals: pd.DataFrame | None = None,
+    additional_file: str | Path | None = None,
 ) -> Recording:
     """Write a recording directory atomically: everything goes to a temporary sibling, then is renamed.
 
-    ``signals`` is the traffic lights' log (sumo_scenarios.signals), if there is one. Nothing partial
-    is left behind when validation fails.
+    ``signals`` is the traffic lights' log (sumo_scenarios.signals), if there is one, and
+    ``additional_file`` the SUMO additional file that episodes load. Nothing partial is left behind
+    when validation fails.
     """
     root = Path(root)
     net_file = require_file(net_file, "SUMO net (.net.xml)")
@@ -215,6 +242,8 @@ def write_recording(
         clean.to_parquet(tmp / "log.parquet", index=False)
         if lights is not None:
             lights.to_parquet(tmp / SIGNALS_FILE, index=False)
+        if additional_file is not None:
+            shutil.copyfile(additional_file, tmp / ADDITIONAL_FILE)
         doc = {
             "format_version": FORMAT_VERSION,
             "meta": asdict(meta),
@@ -230,4 +259,5 @@ def write_recording(
     _cached_log.cache_clear()
     _cached_tracks.cache_clear()
     _cached_signals.cache_clear()
+    _cached_vtypes.cache_clear()
     return load_recording(root)

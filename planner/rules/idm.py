@@ -27,7 +27,7 @@ per-call overhead over 30 sequential steps was the whole cost of a plan.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -77,6 +77,11 @@ TRACKING_RADIUS_M = 3.0
 """How far beyond the longest possible step the ego is looked for from its last arc length."""
 
 DEFAULT_LANE_WIDTH_M = 3.2
+
+RULE_LIMITS = replace(DEFAULT_LIMITS, max_speed_mps=50.0)
+"""The limits of the idm and pdm planners: the mid-size car's, with a top speed a motorway needs. At the
+car's 30 m/s a rollout from an ego at 33 m/s (SUMO's own ramp example) dropped to 30 m/s in one step,
+which the feasibility metric rightly refused."""
 
 # What the compiled rollout (rollout_kernel.follow_kernel) reads of the constants above.
 _IDM_PARAMETERS = np.array([IDM_MAX_ACCEL_MPS2, IDM_MIN_GAP_M, IDM_HEADWAY_S,
@@ -263,7 +268,7 @@ class IDMPlanner:
 
     name = "idm"
 
-    def __init__(self, horizon_s: float = HORIZON_S, limits: BicycleLimits = DEFAULT_LIMITS):
+    def __init__(self, horizon_s: float = HORIZON_S, limits: BicycleLimits = RULE_LIMITS):
         self.horizon_s = horizon_s
         self.limits = limits
 

@@ -30,10 +30,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planner.kinematics import DEFAULT_LIMITS, BicycleLimits
+from planner.kinematics import BicycleLimits
 from planner.plan import Plan, selection_probabilities
 from planner.rules.constant_velocity import constant_velocity_states
-from planner.rules.idm import follow_paths, scene_obstacles, window_around
+from planner.rules.idm import RULE_LIMITS, follow_paths, scene_obstacles, window_around
 from planner.rules.rollout_kernel import circle_pairs
 from planner.rules.signal_stop import stop_array
 from planner.scene import HORIZON_S, Scene
@@ -189,7 +189,7 @@ class PDMPlanner:
         horizon_s: float = HORIZON_S,
         lateral_offsets_m: tuple[float, ...] = PDM_LATERAL_OFFSETS_M,
         speed_fractions: tuple[float, ...] = PDM_SPEED_FRACTIONS,
-        limits: BicycleLimits = DEFAULT_LIMITS,
+        limits: BicycleLimits = RULE_LIMITS,
     ):
         if not lateral_offsets_m or not speed_fractions:
             raise ValueError("pdm needs at least one lateral offset and one speed fraction")

@@ -12,6 +12,7 @@ from pathlib import Path
 import pandas as pd
 
 from sumo_scenarios.convert.quality import MapQuality, map_quality, write_quality
+from sumo_scenarios.errors import DataError
 from sumo_scenarios.extract import ExtractConfig, extract_scenarios, split_for_recording
 from sumo_scenarios.log import validate_log
 from sumo_scenarios.outdir import RECORDING_FILES, check_output_dir, replace_dir, staging_dir
@@ -69,10 +70,14 @@ def write_converted(
     inputs: Iterable[str | Path] = (),
     force: bool = False,
     signals: pd.DataFrame | None = None,
+    additional_file: str | Path | None = None,
+    require_scenarios: str | None = None,
 ) -> ConversionResult:
     """Write the recording ``out_dir`` from a converted log and net, with its scenarios and quality.
 
-    ``signals`` is the traffic lights' log, if any (sumo_scenarios.signals).
+    ``signals`` is the traffic lights' log, if any (sumo_scenarios.signals), and ``additional_file``
+    the SUMO additional file episodes load. With ``require_scenarios`` (what to change, for the
+    message) a log without a single scenario is refused before anything is written.
     ``out_dir`` must be new, empty, or (with ``force``) a recording that conplan wrote, and must not
     hold ``source_file`` or ``inputs`` (outdir.check_output_dir). Everything is written into a hidden
     staging directory beside ``out_dir`` and renamed into place at the end, so that a failure leaves
@@ -84,11 +89,15 @@ def write_converted(
     clean = validate_log(log, source_file)
     roadmap = load_roadmap(net_file)
     scenarios = extract_scenarios(clean, roadmap, meta.id, meta.split, extract_config or ExtractConfig())
+    if require_scenarios and not scenarios:
+        span = float(clean["t"].max() - clean["t"].min())
+        raise DataError(source_file, "scenarios", "at least one scenario in the recording",
+                        f"none in {clean['agent_id'].nunique()} agents over {span:.1f} s; {require_scenarios}")
     quality = map_quality(roadmap, clean, lanelet_agreement)
     meta = replace(meta, map_file=MAP_FILE)
     staging = staging_dir(out_dir)
     try:
-        staged = write_recording(staging / out_dir.name, meta, clean, net_file, scenarios, signals)
+        staged = write_recording(staging / out_dir.name, meta, clean, net_file, scenarios, signals, additional_file)
         write_quality(quality, staged.root)
         check_output_dir(out_dir, RECORDING_FILES, what="recording", inputs=inputs, force=force)  # still so
         replace_dir(staged.root, out_dir)

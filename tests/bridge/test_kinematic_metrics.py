@@ -101,3 +101,12 @@ def test_the_filter_differentiates_a_quadratic_exactly():
     t = DT * np.arange(15)
     np.testing.assert_allclose(savgol_derivative(2.0 * t**2 - t, DT), 4.0 * t - 1.0, atol=1e-9)
     np.testing.assert_allclose(savgol_derivative(np.array([0.0, 1.0, 2.0]), DT), [10.0, 10.0, 10.0])
+
+
+def test_a_plan_that_starts_at_another_speed_than_the_cars_is_a_jump():
+    plan = drive(np.full(20, 30.0))
+    plan[0, 3] = 33.4  # the car drove at 33.4 m/s when the planner took over; its plan is at 30 at once
+    f = feasibility(plan, DT)
+    assert f["infeasible"] and f["max_accel_mps2"] == pytest.approx(34.0)
+    plan[0, 3] = 30.5
+    assert not feasibility(plan, DT)["infeasible"]  # 5 m/s^2
