@@ -110,11 +110,17 @@ def write_log(df: pd.DataFrame, path: str | Path) -> Path:
     return path
 
 
-def read_log(path: str | Path) -> pd.DataFrame:
-    """Read a Parquet log and check its schema; a DataError names the file and the column at fault."""
-    path = require_file(path, "log (Parquet)")
+def read_checked_parquet(path: str | Path, what: str, validate) -> pd.DataFrame:
+    """Read the Parquet table ``path`` (a ``what``) and check it with ``validate(df, path)``; a
+    DataError names the file (and the column at fault)."""
+    path = require_file(path, what)
     try:
         df = pd.read_parquet(path)
     except Exception as exc:  # pyarrow raises several types for a corrupt file
         raise DataError(path, None, "a Parquet file", f"{type(exc).__name__}: {exc}") from exc
-    return validate_log(df, path)
+    return validate(df, path)
+
+
+def read_log(path: str | Path) -> pd.DataFrame:
+    """Read a Parquet log and check its schema; a DataError names the file and the column at fault."""
+    return read_checked_parquet(path, "log (Parquet)", validate_log)

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from sumo_scenarios.errors import DataError, require_file
+from sumo_scenarios.log import read_checked_parquet
 
 SIGNALS_FILE = "signals.parquet"
 LINK_STATES = frozenset("rRyYgGsuoO")
@@ -51,21 +52,9 @@ def validate_signals(df: pd.DataFrame, source: str | Path = "<signals>") -> pd.D
     return out.sort_values(["tls_id", "t"], kind="stable").reset_index(drop=True)
 
 
-def write_signals(df: pd.DataFrame, path: str | Path) -> Path:
-    """Validate and write a signal log to Parquet."""
-    path = Path(path)
-    validate_signals(df, path).to_parquet(path, index=False)
-    return path
-
-
 def read_signals(path: str | Path) -> pd.DataFrame:
     """Read and check a signal log; a DataError names the file and the column at fault."""
-    path = require_file(path, "signal log (Parquet)")
-    try:
-        df = pd.read_parquet(path)
-    except Exception as exc:  # pyarrow raises several types for a corrupt file
-        raise DataError(path, None, "a Parquet file", f"{type(exc).__name__}: {exc}") from exc
-    return validate_signals(df, path)
+    return read_checked_parquet(path, "signal log (Parquet)", validate_signals)
 
 
 def tls_switches_to_signals(xml_file: str | Path, time_shift_s: float = 0.0) -> pd.DataFrame:
