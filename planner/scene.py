@@ -25,6 +25,8 @@ MAX_AGENTS = 64
 SIGNAL_RADIUS_M = 100.0
 """Traffic-light links whose stop line is this near the ego are in its scene: from 100 m a car at
 50 km/h stops at 1 m/s²."""
+STOP_STATES = frozenset("ryu")
+"""Link states a driver stops for: red, amber (where it can still stop) and red-amber."""
 
 # Last axis of a state array.
 SX, SY, SHEADING, SSPEED = range(4)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.scene import Scene
+from planner.scene import STOP_STATES, Scene
 
 AMBER_STOP_DECEL_MPS2 = 4.5
 """At amber the ego stops if it can do so braking at most this hard (SUMO's default decel of a car);
@@ -28,7 +28,7 @@ def signal_stop_s(scene: Scene, front_s_m: float) -> float:
         state = signals.states[i]
         if gap < 0 or s >= best:
             continue
-        if state in "ru" or (state == "y" and speed**2 <= 2.0 * AMBER_STOP_DECEL_MPS2 * gap):
+        if state in STOP_STATES and (state != "y" or speed**2 <= 2.0 * AMBER_STOP_DECEL_MPS2 * gap):
             best = float(s)
     return best
 
