@@ -25,6 +25,13 @@ import torch
 
 from planner.checkpoint import file_hash
 from planner.model import ModelInput
+from planner.obstacles import (
+    ObstacleConfig,
+    blocks_nothing,
+    place_obstacle,
+    stays_behind,
+    with_obstacle,
+)
 from planner.recovery import (
     MIN_SPEED_MPS,
     RecoveryConfig,
@@ -35,6 +42,7 @@ from planner.recovery import (
     speed_recovery_future,
 )
 from planner.scene import DT_S, StateHistory, build_scene, history_from_tracks
+from planner.stops import stop_candidates
 from planner.vectorize import SceneVectors, VectorizeConfig, trajectory_to_ego_frame, vectorize
 from sumo_scenarios.errors import DataError
 from sumo_scenarios.recording import Recording, Scenario
@@ -55,6 +63,7 @@ class DataConfig:
     agent_future_radius_m: float = AGENT_FUTURE_RADIUS_M
     vectorize: VectorizeConfig = field(default_factory=VectorizeConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
 
     def __post_init__(self):
         if not self.sample_every_s > 0:
@@ -68,11 +77,12 @@ class DataConfig:
     def from_dict(d: dict) -> DataConfig:
         d = dict(d)
         vectorize_fields = dict(d.get("vectorize", {}))
-        # Checkpoints written before stop candidates, recovery samples and signals planned without them.
+        # Checkpoints written before stop candidates, recovery and obstacle samples and signals had none.
         vectorize_fields.setdefault("stop_decels_mps2", ())
         vectorize_fields.setdefault("signal_features", False)
         d["vectorize"] = VectorizeConfig(**vectorize_fields)
         d["recovery"] = RecoveryConfig(**d.get("recovery", {"fraction": 0.0}))
+        d["obstacles"] = ObstacleConfig(**d.get("obstacles", {"fraction": 0.0}))
         return DataConfig(**d)
 
 
@@ -179,13 +189,15 @@ def logged_steps(rec: Recording, sc: Scenario, config: DataConfig) -> Iterator[L
 def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[dict]:
     vcfg = config.vectorize
     rec_cfg = config.recovery
+    obs_cfg = config.obstacles
     rng = np.random.default_rng([rec_cfg.seed, zlib.crc32(sc.id.encode())])
+    obs_rng = np.random.default_rng([obs_cfg.seed, zlib.crc32(sc.id.encode())])
     out = []
     for ls in logged_steps(rec, sc, config):
         history, e = ls.history, ls.ego
         now = ls.tracks.states[e, ls.step]
         ego_future = ls.tracks.states[e, ls.future]
-        variants = [(history, ego_future, False)]
+        variants = [(history, ego_future, False, None)]
         # One draw per step whether or not it perturbs, so that a sample's perturbation does not
         # depend on the samples before it.
         draw, (offset, rotation, speed_change) = rng.uniform(), draw_perturbation(rec_cfg, rng)
@@ -199,12 +211,32 @@ def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[
             states[e] = perturb_history(states[e], offset, rotation)
             bent = StateHistory(history.ids, history.kinds, states, history.sizes, history.valid)
             way_back = recovery_future(way_back, ego_now, offset, rotation, rec_cfg.return_s, DT_S)
-            variants.append((bent, way_back, True))
-        for hist_v, fut_v, perturbed in variants:
+            variants.append((bent, way_back, True, None))
+        draw, where = obs_rng.uniform(), obs_rng.uniform()
+        if draw < obs_cfg.fraction and now[3] >= MIN_SPEED_MPS:
+            variants += _obstacle_variant(ls, sc, rec, config, where)
+        for hist_v, fut_v, perturbed, extra in variants:
             scene = build_scene(hist_v, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap)
             sv = vectorize(scene, vcfg)
-            out.append(_sample(sv, fut_v, ls, config, perturbed))
+            out.append(_sample(sv, fut_v, ls, config, perturbed, extra))
     return out
+
+
+def _obstacle_variant(ls: LoggedStep, sc: Scenario, rec: Recording, config: DataConfig, where: float) -> list:
+    """The obstacle copy of a logged step (planner.obstacles), its car ``where`` in [0, 1] along the
+    placements; nothing where the car cannot stand."""
+    e, ego_size = ls.ego, ls.tracks.sizes[ls.ego]
+    decel = config.obstacles.max_decel_mps2
+    box = place_obstacle(ls.tracks.states[e, ls.step], ls.tracks.states[e, ls.future], float(ego_size[0]), decel, where)
+    if box is None or not blocks_nothing(box, ls.history, e, future_boxes(ls, config.agent_future_radius_m)):
+        return []
+    history = with_obstacle(ls.history, box)
+    scene = build_scene(history, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap)
+    target = stop_candidates(scene, ls.horizon_steps, (decel,))[0]
+    if not stays_behind(target, box, ego_size, decel):
+        return []
+    standing = np.tile(box, (ls.horizon_steps, 1))[None]
+    return [(history, target, True, standing)]
 
 
 def future_boxes(ls: LoggedStep, radius_m: float) -> np.ndarray:
@@ -222,13 +254,18 @@ def future_boxes(ls: LoggedStep, radius_m: float) -> np.ndarray:
     return boxes
 
 
-def _sample(sv: SceneVectors, ego_future: np.ndarray, ls: LoggedStep, config: DataConfig, perturbed: bool) -> dict:
-    """One sample: the vectorised scene, the ego's future in its frame and the agents' future boxes."""
+def _sample(sv: SceneVectors, ego_future: np.ndarray, ls: LoggedStep, config: DataConfig, perturbed: bool,
+            extra_boxes: np.ndarray | None = None) -> dict:
+    """One sample: the vectorised scene, the ego's future in its frame and the agents' future boxes
+    (with ``extra_boxes`` (A', T, 5), agents the sample adds, appended)."""
+    agents = future_boxes(ls, config.agent_future_radius_m)
+    if extra_boxes is not None:
+        agents = np.concatenate([agents, extra_boxes])
     return {
         "sv": sv,
         "gt": trajectory_to_ego_frame(ego_future, sv.ego_pose),
         "ego_size": ls.tracks.sizes[ls.ego],
-        "agents": future_boxes(ls, config.agent_future_radius_m),
+        "agents": agents,
         "time_s": ls.time_s,
         "perturbed": perturbed,
     }
