@@ -29,18 +29,20 @@ def _cmd_train(args: argparse.Namespace) -> int:
         from planner.losses import LossWeights
 
         overrides["loss"] = replace(LossWeights(), **dict(args.loss_weight))
-    if args.recovery_fraction is not None or args.recovery_speed is not None:
+    if args.recovery_fraction is not None or args.recovery_speed is not None or args.obstacle_fraction is not None:
         from dataclasses import replace
 
         from planner.dataset import DataConfig
 
         data = DataConfig()
-        recovery = data.recovery
+        recovery, obstacles = data.recovery, data.obstacles
         if args.recovery_fraction is not None:
             recovery = replace(recovery, fraction=args.recovery_fraction)
         if args.recovery_speed is not None:
             recovery = replace(recovery, max_speed_change_mps=args.recovery_speed)
-        overrides["data_config"] = replace(data, recovery=recovery)
+        if args.obstacle_fraction is not None:
+            obstacles = replace(obstacles, fraction=args.obstacle_fraction)
+        overrides["data_config"] = replace(data, recovery=recovery, obstacles=obstacles)
     closed_loop = None
     if args.closed_loop != "none":
         from eval.closed_loop_validation import ClosedLoopValidation
@@ -121,6 +123,9 @@ def register(sub) -> None:
                        help="share of moving samples that get a perturbed copy with a way back (default 0.5; 0 = off)")
     train.add_argument("--recovery-speed", type=cli_args.non_negative, default=None, metavar="MPS",
                        help="recovery samples also this much faster or slower than the log (m/s; default 3; 0 = off)")
+    train.add_argument("--obstacle-fraction", type=cli_args.fraction, default=None,
+                       help="share of moving samples that get a copy with a car standing in the ego's way and "
+                            "the stop behind it as the target (default 0.5; 0 = off)")
     train.add_argument("--closed-loop", default=DEFAULT_SCENARIOS, metavar="SELECTION",
                        help=f"validation scenarios the checkpoints drive (default {DEFAULT_SCENARIOS}; 'none' = off)")
     train.add_argument("--closed-loop-every-epochs", type=cli_args.at_least(1), default=None,
