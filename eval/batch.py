@@ -306,16 +306,17 @@ def _scenario_ref(recording, scenario, root: Path) -> str:
     return f"{recording.root.resolve()}#{scenario.id}"
 
 
-def seed_matters(planner: PlannerSpec, traffic: str, car_follow_model: str) -> bool:
+def seed_matters(planner: PlannerSpec, traffic: str, car_follow_model: str, own_vtypes: bool = False) -> bool:
     """Whether an episode's result depends on its seed: the planner draws random numbers (one of your
     own that does not say ``deterministic = True``), or SUMO's drivers do (reactive or hybrid
-    traffic under a car-following model with driver randomness). Logged traffic and the built-in
-    planners do not: such episodes are the same under every seed."""
+    traffic under a car-following model with driver randomness, or on a recording whose vehicles keep
+    vTypes of their own, which may dawdle). Logged traffic and the built-in planners do not: such
+    episodes are the same under every seed."""
     from eval.planner_lookup import is_deterministic
 
     if not is_deterministic(planner.name, planner.import_path):
         return True
-    return traffic != "replay" and car_follow_model in RANDOM_CAR_FOLLOW_MODELS
+    return traffic != "replay" and (own_vtypes or car_follow_model in RANDOM_CAR_FOLLOW_MODELS)
 
 
 def episode_specs(config: BatchConfig) -> list[EpisodeSpec]:
@@ -325,7 +326,8 @@ def episode_specs(config: BatchConfig) -> list[EpisodeSpec]:
 
     root = (Path(config.cache) if config.cache is not None else cache_dir()).expanduser().resolve()
     pairs = select_scenarios(config.scenarios, cache=root)
-    seeded = {(i, traffic): seed_matters(p, traffic, config.car_follow_model)
+    seeded = {(rec.root, i, traffic): seed_matters(p, traffic, config.car_follow_model, bool(rec.vtypes()))
+              for rec in {rec.root: rec for rec, _ in pairs}.values()
               for i, p in enumerate(config.planners) for traffic in config.traffic}
     specs = [
         EpisodeSpec(key=episode_key(sc.id, p.label, traffic, seed), scenario_ref=_scenario_ref(rec, sc, root),
@@ -333,9 +335,9 @@ def episode_specs(config: BatchConfig) -> list[EpisodeSpec]:
                     planner=p, traffic=traffic, seed=seed, cache=str(root),
                     replan_period_s=config.replan_period_s, time_limit_s=config.time_limit_s,
                     keep_steps=config.keep_steps, car_follow_model=config.car_follow_model,
-                    lateral_resolution_m=config.lateral_resolution_m, seed_independent=not seeded[i, traffic])
+                    lateral_resolution_m=config.lateral_resolution_m, seed_independent=not seeded[rec.root, i, traffic])
         for rec, sc in pairs for i, p in enumerate(config.planners) for traffic in config.traffic
-        for seed in (config.seeds if seeded[i, traffic] else config.seeds[:1])
+        for seed in (config.seeds if seeded[rec.root, i, traffic] else config.seeds[:1])
     ]
     keys: dict[str, EpisodeSpec] = {}
     for s in specs:

@@ -106,6 +106,12 @@ def test_reactive_traffic_keeps_the_recorded_vtype(truck_world, tmp_path):
     types = {(el.get("id"), el.get("type")) for _, el in ET.iterparse(fcd) if el.tag == "vehicle"}
     driven = {vid for vid, t in types if t.split("@")[0] == "heavy"}
     assert driven and driven <= trucks  # released trucks drive as the user's 'heavy' type (Krauss, sigma 0.5)
+    from eval.batch import BatchConfig, episode_specs, parse_planners
+
+    config = BatchConfig(scenarios=str(rec.root), planners=parse_planners("idm"), traffic=("replay", "reactive"),
+                         seeds=(0, 1), cache=str(tmp_path))
+    seeds = {(s.traffic, s.seed) for s in episode_specs(config) if s.scenario_id == scenario.id}
+    assert seeds == {("replay", 0), ("reactive", 0), ("reactive", 1)}  # its own drivers dawdle: the seed matters
 
 
 def test_too_little_demand_is_refused_saying_what_to_change(tmp_path, tiny_net):
