@@ -19,6 +19,7 @@ import pandas as pd
 import pytest
 
 from eval.cli import main
+from planner.vectorize import NUM_FEATURES
 from tests.eval.handmade import error_row, row, write_results
 from tests.sumo_scenarios.convert.files import (
     standard_ind_tracks,
@@ -271,7 +272,7 @@ CASES = [
            lambda t, e=edit: [*_scenario(t), "--planner", "learned", "--checkpoint", checkpoint(t, e)],
            2, ("bad.pt", *words)) for what, edit, words in [
         ("a weight of the wrong shape", _set("model_state", FIRST_WEIGHT, value=lambda w: w[:, :3]),
-         (f"model_state.{FIRST_WEIGHT}", "shape (8, 23)", "shape (8, 3)")),
+         (f"model_state.{FIRST_WEIGHT}", f"shape (8, {NUM_FEATURES})", "shape (8, 3)")),
         ("a missing weight", _drop("model_state", FIRST_WEIGHT), (f"model_state.{FIRST_WEIGHT}", "missing")),
         ("a weight of another dtype", _set("model_state", FIRST_WEIGHT, value=lambda w: w.double()),
          ("torch.float32", "torch.float64")),
