@@ -23,7 +23,11 @@ Pipeline (one scene, batched):
    paper's) or over [scene embedding, trajectory embedding, what the trajectory attended to among
    the scene's polylines] (``"attention"``, the default: one 64-wide vector for the whole scene did
    not tell the constraint head where a stopped car stands along a candidate, issue 10);
-   c = sigmoid(.), and the selection probability P = c e^r / sum(c e^r) (the paper's Eq. 2).
+   With ``gap_features`` both heads also see, per step, the candidate's smallest gap to the scene's
+   agents moving on at their current velocity (``agent_gaps``): a collision is geometry that an
+   MLP over flattened trajectories learned poorly (c ranked colliding and safe candidates alike on
+   the jams, issue 10). c = sigmoid(.), and the selection probability P = c e^r / sum(c e^r) (the
+   paper's Eq. 2).
 
 Auxiliary (VectorNet, optional): node completion masks a fraction of polyline features and regresses
 them from the global graph's output.
@@ -41,7 +45,23 @@ from torch import nn
 
 from planner.kinematics import SMOOTHING_TAU_S, BicycleLimits, bound_controls, rollout_with_controls
 from planner.scene import DT_S, HORIZON_S
-from planner.vectorize import LENGTH, NUM_FEATURES, SPEED, SPEED_LIMIT, WIDTH, X0, X1, Y0, Y1
+from planner.vectorize import (
+    AGENT,
+    COS,
+    KIND_COLUMN,
+    LENGTH,
+    NUM_FEATURES,
+    SIN,
+    SPEED,
+    SPEED_LIMIT,
+    TIME,
+    TYPE_COLUMN,
+    WIDTH,
+    X0,
+    X1,
+    Y0,
+    Y1,
+)
 
 COORD_SCALE_M = 10.0
 """Network inputs carry positions in units of 10 m, so that a 60 m scene spans about +-6."""
@@ -50,7 +70,7 @@ SIZE_SCALE_M = 5.0
 ACCEL_SCALE_MPS2 = 3.0
 SCORE_CONTEXTS = ("scene", "attention")
 LEGACY_CONFIG = {"control_basis": 0, "state_input": False, "filter_from_ego_controls": False, "duplicate_m": 0.0,
-                 "score_context": "scene"}
+                 "score_context": "scene", "gap_features": False}
 """What checkpoints written before these fields existed were trained with."""
 
 
@@ -74,6 +94,7 @@ class ModelConfig:
     duplicate_m: float = 0.2  # a candidate within this of an earlier one at every step is masked
     score_context: str = "attention"  # what the scoring heads see besides the trajectory: SCORE_CONTEXTS
     score_heads: int = 4  # attention heads of the "attention" context
+    gap_features: bool = True  # the scoring heads also see each candidate's gaps to the agents (agent_gaps)
     limits: BicycleLimits = field(default_factory=BicycleLimits)
 
     def __post_init__(self):
@@ -209,6 +230,44 @@ class CandidateAttention(nn.Module):
         return torch.cat([query, seen], dim=-1)
 
 
+GAP_CLIP_M = (-5.0, 20.0)
+"""Gaps enter clipped to this range (beyond 20 m nothing is near) and in units of ``COORD_SCALE_M``."""
+
+
+def agent_gaps(inp: ModelInput, trajectories: torch.Tensor, dt_s: float) -> torch.Tensor:
+    """(B, N, T) the smallest gap (m) at each step between the candidates (B, N, T, 4, ego frame) and
+    the agents of their scene, each moving on at its current velocity: in the agent's frame, the
+    larger of the longitudinal and the lateral clearance between the two boxes (negative: they
+    overlap; a car in the next lane is its lateral clearance away, not a collision), clipped to
+    ``GAP_CLIP_M``. The agents' current states are their history vectors that end now (vectorize's
+    ``TIME`` 0)."""
+    x = inp.vectors
+    b, p_max = inp.polyline_mask.shape
+    t = trajectories.shape[2]
+    slot = inp.polyline_slot[inp.polyline]
+    now = (x[:, TIME] == 0) & (x[:, TYPE_COLUMN + AGENT] == 1)
+    ego = now & (x[:, KIND_COLUMN] == 1)
+    agents = now & ~ego
+    cols = [X1, Y1, COS, SIN, SPEED, LENGTH, WIDTH]
+    state = x.new_zeros(b * p_max, len(cols))
+    state[slot[agents]] = x[agents][:, cols]
+    present = torch.zeros(b * p_max, dtype=torch.bool, device=x.device)
+    present[slot[agents]] = True
+    ego_size = x.new_zeros(b, 2)
+    ego_size[torch.div(slot[ego], p_max, rounding_mode="floor")] = x[ego][:, [LENGTH, WIDTH]]
+    state = state.view(b, 1, p_max, 1, len(cols))
+    xy, heading, speed, size = state[..., 0:2], state[..., 2:4], state[..., 4:5], state[..., 5:7]
+    steps = dt_s * torch.arange(1, t + 1, dtype=x.dtype, device=x.device)
+    future = xy + speed * heading * steps.view(1, 1, 1, t, 1)  # (B, 1, P, T, 2)
+    rel = trajectories[:, :, None, :, :2] - future  # (B, N, P, T, 2)
+    along = rel[..., 0] * heading[..., 0] + rel[..., 1] * heading[..., 1]
+    across = rel[..., 1] * heading[..., 0] - rel[..., 0] * heading[..., 1]
+    half = (size + ego_size.view(b, 1, 1, 1, 2)) / 2.0
+    gap = torch.maximum(along.abs() - half[..., 0], across.abs() - half[..., 1])
+    gap = gap.masked_fill(~present.view(b, 1, p_max, 1), math.inf).amin(dim=2)
+    return gap.clamp(*GAP_CLIP_M)
+
+
 def greedy_keep(close: np.ndarray) -> np.ndarray:
     """(K,) which of K items, taken in order, are not ``close`` ((K, K) bool) to an earlier kept one:
     the greedy suppression of NMS and of repeated candidates."""
@@ -300,6 +359,8 @@ class ConstraintPlanner(nn.Module):
         if config.score_context == "attention":
             self.candidate_attention = CandidateAttention(traj_dim, h + 2, h, config.score_heads)
             score_dim = 3 * h
+        if config.gap_features:
+            score_dim += t
         self.reward_head = mlp(score_dim, [h, h], 1)
         self.constraint_head = mlp(score_dim, [h, h], 1)
 
@@ -353,16 +414,20 @@ class ConstraintPlanner(nn.Module):
         return rollout_with_controls(state0, accel, yaw_rate, cfg.dt_s, limits=cfg.limits,
                                      smoothing_tau_s=cfg.smoothing_tau_s, initial_controls=initial)
 
-    def score(self, emb: torch.Tensor, nodes: torch.Tensor, node_mask: torch.Tensor,
+    def score(self, emb: torch.Tensor, nodes: torch.Tensor, inp: ModelInput,
               trajectories: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Rewards and constraint logits (B, M) of trajectories (B, M, T, 4) in scenes of embedding
-        ``emb`` (B, H) and polyline nodes (B, P_max, H + 2) with ``node_mask`` (B, P_max)."""
+        """Rewards and constraint logits (B, M) of trajectories (B, M, T, 4) in the scenes of ``inp``,
+        of embedding ``emb`` (B, H) and polyline nodes (B, P_max, H + 2)."""
         b, m = trajectories.shape[:2]
         tr = trajectories / trajectories.new_tensor([COORD_SCALE_M, COORD_SCALE_M, 1.0, SPEED_SCALE_MPS])
         tr = tr.reshape(b, m, -1)
         if self.candidate_attention is not None:
-            tr = self.candidate_attention(tr, nodes, node_mask)
-        x = torch.cat([emb[:, None].expand(-1, m, -1), tr], dim=-1)
+            tr = self.candidate_attention(tr, nodes, inp.polyline_mask)
+        parts = [emb[:, None].expand(-1, m, -1), tr]
+        if self.config.gap_features:
+            with torch.no_grad():
+                parts.append(agent_gaps(inp, trajectories, self.config.dt_s) / COORD_SCALE_M)
+        x = torch.cat(parts, dim=-1)
         return self.reward_head(x).squeeze(-1), self.constraint_head(x).squeeze(-1)
 
     def select_targets(self, inp: ModelInput, logits: torch.Tensor, offsets: torch.Tensor):
@@ -406,7 +471,7 @@ class ConstraintPlanner(nn.Module):
         trajectories = torch.cat([motion, stops], dim=1)
         real = torch.cat([selected_mask, selected_mask.new_ones(stops.shape[:2])], dim=1)
         candidate_mask = distinct_candidates(trajectories, real, self.config.duplicate_m)
-        rewards, c_logits = self.score(emb, nodes, inp.polyline_mask, trajectories.detach())
+        rewards, c_logits = self.score(emb, nodes, inp, trajectories.detach())
         if self.use_constraint:
             constraints = torch.sigmoid(c_logits)
         else:

@@ -149,3 +149,24 @@ def test_plans_start_from_the_current_yaw_rate(scenes):
     heading = out.controls[0, :, 0, 1]
     # The first applied yaw rate is near the current 0.3 rad/s for every motion candidate.
     assert (heading - 0.3).abs().max() < 0.15
+
+
+def test_agent_gaps_are_box_clearances_to_agents_moving_on_at_their_velocity():
+    from planner.dataset import collate_inputs
+    from planner.model import GAP_CLIP_M, agent_gaps
+    from planner.vectorize import vectorize
+    from tests.planner.scenes import make_scene, straight_roadmap
+
+    # A car standing 12 m ahead, one passing in the next lane at 10 m/s; the ego's two candidates
+    # drive on at 5 m/s and stand.
+    scene = make_scene(straight_roadmap(), ego=(40.0, -1.6, 0.0, 5.0),
+                       agents=[("s", "car", 52.0, -1.6, 0.0, 0.0), ("f", "car", 40.0, 1.6, 0.0, 10.0)])
+    t = torch.arange(1, 31) * 0.1
+    traj = torch.zeros(1, 2, 30, 4)
+    traj[0, 0, :, 0] = 5.0 * t
+    gaps = agent_gaps(collate_inputs([vectorize(scene)]), traj, 0.1)[0]
+    assert gaps[1, -1].item() == pytest.approx(12.0 - 4.5)  # standing: the car's rear 7.5 m ahead
+    assert gaps[1, 0].item() == pytest.approx(3.2 - 1.8)  # beside the passing car: its lateral clearance
+    assert gaps[0, 19].item() == pytest.approx(-1.8)  # 10 m on, inside the standing car
+    alone = make_scene(straight_roadmap(), ego=(40.0, -1.6, 0.0, 5.0))
+    assert (agent_gaps(collate_inputs([vectorize(alone)]), traj, 0.1) == GAP_CLIP_M[1]).all()
