@@ -39,10 +39,10 @@ bench: $(STAMP)
 # The paper's experiment: the four variants x SEEDS on the bundled training splits, one torch thread
 # per run so that `make -j2 train SEEDS="0 1 2 3 4"` runs two at a time and gives the same weights
 # as -j1. `make checkpoints` copies the seed-0 weights (without optimiser state) into the package.
-TRAIN_EPOCHS ?= 3
+TRAIN_EPOCHS ?= 4
 TRAIN_FLAGS ?=
 # Each run's best.pt is its best epoch in closed loop on these validation scenarios (issue 10).
-CLOSED_LOOP_FLAGS ?= --closed-loop ind:val:12,trafficjams:val:12 --closed-loop-every-epochs 1 --closed-loop-workers 1
+CLOSED_LOOP_FLAGS ?= --closed-loop ind:val:12,trafficjams:val:12 --closed-loop-every-epochs 2 --closed-loop-workers 1
 SEEDS ?= 0
 TRAIN_DIR := runs/train
 SAMPLES_DIR := runs/train/samples

@@ -62,8 +62,8 @@ def test_on_a_straight_road_the_plan_starts_straight_and_steers_smoothly(driver)
 MISSED = "issue 10 open: the shipped checkpoint misses this (measured: {}); strict, so a checkpoint that passes flags it"
 
 
-@pytest.mark.xfail(strict=True, reason=MISSED.format("+10 deg ends at -9.9 deg and 0.5 m right of the lane, "
-                                                     "-10 deg at +1.9 deg and 0.75 m right"))
+@pytest.mark.xfail(strict=True, reason=MISSED.format("+10 deg ends at -3.2 deg and 0.32 m left of the lane, "
+                                                     "-10 deg at -8.1 deg and 0.68 m right"))
 @pytest.mark.parametrize("rotation_deg", [10.0, -10.0])
 def test_a_car_turned_10_degrees_off_its_lane_plans_back_onto_it(driver, rotation_deg):
     scene = make_scene(straight_roadmap(), ego=(30.0, -1.6, 0.0, 10.0))
@@ -79,8 +79,6 @@ def test_a_standing_car_on_a_free_road_departs(driver):
     assert np.linalg.norm(traj[-1, :2] - scene.ego_now[:2]) >= 1.0
 
 
-@pytest.mark.xfail(strict=True, reason=MISSED.format("c does not flag the candidates through the car; the chosen "
-                                                     "plan reaches it after 1.6 s"))
 def test_the_plan_stops_before_a_car_standing_12_m_ahead(driver):
     ego = (40.0, -1.6, 0.0, 5.0)
     car = np.array([52.0, -1.6, 0.0, *EGO_SIZE])
