@@ -249,22 +249,30 @@ def agent_gaps(inp: ModelInput, trajectories: torch.Tensor, dt_s: float) -> torc
     ego = now & (x[:, KIND_COLUMN] == 1)
     agents = now & ~ego
     cols = [X1, Y1, COS, SIN, SPEED, LENGTH, WIDTH]
-    state = x.new_zeros(b * p_max, len(cols))
-    state[slot[agents]] = x[agents][:, cols]
-    present = torch.zeros(b * p_max, dtype=torch.bool, device=x.device)
-    present[slot[agents]] = True
+    # The agents of each scene in a (B, A_max) layout: A_max is the most agents of one scene, a few
+    # times fewer than its polylines.
+    scene_of = torch.div(slot[agents], p_max, rounding_mode="floor")
+    order = torch.argsort(scene_of, stable=True)
+    scene_of = scene_of[order]
+    counts = torch.bincount(scene_of, minlength=b)
+    a_max = max(int(counts.max()), 1) if len(scene_of) else 1
+    rank = torch.arange(len(scene_of), device=x.device) - (torch.cumsum(counts, 0) - counts)[scene_of]
+    state = x.new_zeros(b, a_max, len(cols))
+    state[scene_of, rank] = x[agents][order][:, cols]
+    present = torch.zeros(b, a_max, dtype=torch.bool, device=x.device)
+    present[scene_of, rank] = True
     ego_size = x.new_zeros(b, 2)
     ego_size[torch.div(slot[ego], p_max, rounding_mode="floor")] = x[ego][:, [LENGTH, WIDTH]]
-    state = state.view(b, 1, p_max, 1, len(cols))
+    state = state.view(b, 1, a_max, 1, len(cols))
     xy, heading, speed, size = state[..., 0:2], state[..., 2:4], state[..., 4:5], state[..., 5:7]
     steps = dt_s * torch.arange(1, t + 1, dtype=x.dtype, device=x.device)
-    future = xy + speed * heading * steps.view(1, 1, 1, t, 1)  # (B, 1, P, T, 2)
-    rel = trajectories[:, :, None, :, :2] - future  # (B, N, P, T, 2)
+    future = xy + speed * heading * steps.view(1, 1, 1, t, 1)  # (B, 1, A_max, T, 2)
+    rel = trajectories[:, :, None, :, :2] - future  # (B, N, A_max, T, 2)
     along = rel[..., 0] * heading[..., 0] + rel[..., 1] * heading[..., 1]
     across = rel[..., 1] * heading[..., 0] - rel[..., 0] * heading[..., 1]
     half = (size + ego_size.view(b, 1, 1, 1, 2)) / 2.0
     gap = torch.maximum(along.abs() - half[..., 0], across.abs() - half[..., 1])
-    gap = gap.masked_fill(~present.view(b, 1, p_max, 1), math.inf).amin(dim=2)
+    gap = gap.masked_fill(~present.view(b, 1, a_max, 1), math.inf).amin(dim=2)
     return gap.clamp(*GAP_CLIP_M)
 
 
