@@ -12,11 +12,12 @@ hash of the recordings' files, the scenarios and the configuration.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
 import zlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -41,7 +42,7 @@ from planner.recovery import (
     recovery_future,
     speed_recovery_future,
 )
-from planner.scene import DT_S, StateHistory, build_scene, history_from_tracks
+from planner.scene import DT_S, Scene, StateHistory, build_scene, history_from_tracks
 from planner.stops import stop_candidates
 from planner.vectorize import SceneVectors, VectorizeConfig, trajectory_to_ego_frame, vectorize
 from sumo_scenarios.errors import DataError
@@ -197,7 +198,9 @@ def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[
         history, e = ls.history, ls.ego
         now = ls.tracks.states[e, ls.step]
         ego_future = ls.tracks.states[e, ls.future]
-        variants = [(history, ego_future, False, None)]
+        boxes = future_boxes(ls, config.agent_future_radius_m)
+        scene_of = functools.partial(build_scene, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap)
+        variants = [(scene_of(history), ego_future, False, boxes)]
         # One draw per step whether or not it perturbs, so that a sample's perturbation does not
         # depend on the samples before it.
         draw, (offset, rotation, speed_change) = rng.uniform(), draw_perturbation(rec_cfg, rng)
@@ -211,32 +214,30 @@ def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[
             states[e] = perturb_history(states[e], offset, rotation)
             bent = StateHistory(history.ids, history.kinds, states, history.sizes, history.valid)
             way_back = recovery_future(way_back, ego_now, offset, rotation, rec_cfg.return_s, DT_S)
-            variants.append((bent, way_back, True, None))
+            variants.append((scene_of(bent), way_back, True, boxes))
         draw, where = obs_rng.uniform(), obs_rng.uniform()
         if draw < obs_cfg.fraction and now[3] >= MIN_SPEED_MPS:
-            variants += _obstacle_variant(ls, sc, rec, config, where)
-        for hist_v, fut_v, perturbed, extra in variants:
-            scene = build_scene(hist_v, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap)
-            sv = vectorize(scene, vcfg)
-            out.append(_sample(sv, fut_v, ls, config, perturbed, extra))
+            variants += _obstacle_variant(ls, boxes, scene_of, config.obstacles.max_decel_mps2, where)
+        for scene, fut_v, perturbed, agents in variants:
+            out.append(_sample(vectorize(scene, vcfg), fut_v, ls, perturbed, agents))
     return out
 
 
-def _obstacle_variant(ls: LoggedStep, sc: Scenario, rec: Recording, config: DataConfig, where: float) -> list:
-    """The obstacle copy of a logged step (planner.obstacles), its car ``where`` in [0, 1] along the
-    placements; nothing where the car cannot stand."""
+def _obstacle_variant(ls: LoggedStep, boxes: np.ndarray, scene_of: Callable[[StateHistory], Scene],
+                      decel_mps2: float, where: float) -> list:
+    """The obstacle copy of a logged step whose agents' future boxes are ``boxes`` (planner.obstacles),
+    its car ``where`` in [0, 1] along the placements; nothing where the car cannot stand."""
     e, ego_size = ls.ego, ls.tracks.sizes[ls.ego]
-    decel = config.obstacles.max_decel_mps2
-    box = place_obstacle(ls.tracks.states[e, ls.step], ls.tracks.states[e, ls.future], float(ego_size[0]), decel, where)
-    if box is None or not blocks_nothing(box, ls.history, e, future_boxes(ls, config.agent_future_radius_m)):
+    box = place_obstacle(ls.tracks.states[e, ls.step], ls.tracks.states[e, ls.future], float(ego_size[0]),
+                         decel_mps2, where)
+    if box is None or not blocks_nothing(box, ls.history, e, boxes):
         return []
-    history = with_obstacle(ls.history, box)
-    scene = build_scene(history, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap)
-    target = stop_candidates(scene, ls.horizon_steps, (decel,))[0]
-    if not stays_behind(target, box, ego_size, decel):
+    scene = scene_of(with_obstacle(ls.history, box))
+    target = stop_candidates(scene, ls.horizon_steps, (decel_mps2,))[0]
+    if not stays_behind(target, box, ego_size, decel_mps2):
         return []
     standing = np.tile(box, (ls.horizon_steps, 1))[None]
-    return [(history, target, True, standing)]
+    return [(scene, target, True, np.concatenate([boxes, standing]))]
 
 
 def future_boxes(ls: LoggedStep, radius_m: float) -> np.ndarray:
@@ -254,13 +255,9 @@ def future_boxes(ls: LoggedStep, radius_m: float) -> np.ndarray:
     return boxes
 
 
-def _sample(sv: SceneVectors, ego_future: np.ndarray, ls: LoggedStep, config: DataConfig, perturbed: bool,
-            extra_boxes: np.ndarray | None = None) -> dict:
+def _sample(sv: SceneVectors, ego_future: np.ndarray, ls: LoggedStep, perturbed: bool, agents: np.ndarray) -> dict:
     """One sample: the vectorised scene, the ego's future in its frame and the agents' future boxes
-    (with ``extra_boxes`` (A', T, 5), agents the sample adds, appended)."""
-    agents = future_boxes(ls, config.agent_future_radius_m)
-    if extra_boxes is not None:
-        agents = np.concatenate([agents, extra_boxes])
+    (A, T, 5)."""
     return {
         "sv": sv,
         "gt": trajectory_to_ego_frame(ego_future, sv.ego_pose),

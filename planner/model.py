@@ -255,7 +255,7 @@ def agent_gaps(inp: ModelInput, trajectories: torch.Tensor, dt_s: float) -> torc
     order = torch.argsort(scene_of, stable=True)
     scene_of = scene_of[order]
     counts = torch.bincount(scene_of, minlength=b)
-    a_max = max(int(counts.max()), 1) if len(scene_of) else 1
+    a_max = max(int(counts.max()), 1)
     rank = torch.arange(len(scene_of), device=x.device) - (torch.cumsum(counts, 0) - counts)[scene_of]
     state = x.new_zeros(b, a_max, len(cols))
     state[scene_of, rank] = x[agents][order][:, cols]

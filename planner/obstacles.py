@@ -5,8 +5,9 @@ the constraint head never learned that driving through one collides (issue 10: c
 candidates through a car standing 12 m ahead), and the motion and reward heads never saw a stop for
 one. An obstacle sample takes a logged sample whose ego moves, puts a standing car on its logged
 path (uniformly between the nearest point where braking at ``max_decel_mps2`` still stops the ego
-before it and the end of the path its log drives over the horizon), and replaces the logged future by the stop behind it (``planner.stops``: along the route, IDM's
-braking, the same menu item the planner gets); the car joins the agents' future boxes, so that the
+before it and the end of the path its log drives over the horizon), and replaces the logged future
+by the stop behind it (``planner.stops``: along the route, IDM's braking, the same menu item the
+planner gets); the car joins the agents' future boxes, so that the
 labels mark every candidate through it as a collision. A placement that overlaps another agent now
 or later, or that the stop does not stay behind (with room left to stop at the largest
 deceleration where stopping takes longer than the horizon), is dropped.

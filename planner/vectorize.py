@@ -392,8 +392,6 @@ def _signal_vectors(scene: Scene, radius_m: float) -> tuple[np.ndarray, tuple[st
     """Map-frame vectors (L, NUM_FEATURES) of the traffic-light links within ``radius_m`` of the ego,
     nearest first (at most ``MAX_SIGNAL_LINKS``), and their polyline ids."""
     sig = scene.signals
-    if not len(sig):
-        return np.zeros((0, NUM_FEATURES)), ()
     d2 = ((sig.stop_xy - scene.ego_now[:2]) ** 2).sum(axis=1)
     sel = np.flatnonzero(d2 <= radius_m ** 2)
     sel = sel[np.argsort(d2[sel], kind="stable")][:MAX_SIGNAL_LINKS]
