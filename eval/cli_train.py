@@ -29,6 +29,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
         from planner.losses import LossWeights
 
         overrides["loss"] = replace(LossWeights(), **dict(args.loss_weight))
+    if args.model_option:
+        from dataclasses import replace
+
+        from planner.model import ModelConfig
+
+        overrides["model"] = replace(ModelConfig(), **dict(args.model_option))
     if args.recovery_fraction is not None or args.recovery_speed is not None or args.obstacle_fraction is not None:
         from dataclasses import replace
 
@@ -64,6 +70,29 @@ def loss_weight(text: str) -> tuple[str, float]:
     if not sep or name.strip() not in names:
         raise argparse.ArgumentTypeError(f"expected TERM=WEIGHT with TERM one of {', '.join(names)}, got {text!r}")
     return name.strip(), cli_args.non_negative(value)
+
+
+def model_option(text: str) -> tuple[str, object]:
+    """``FIELD=VALUE``: a boolean, integer, float or string field of ModelConfig, its value parsed
+    to the field's type (booleans as true/false)."""
+    from dataclasses import fields, replace
+
+    from planner.model import ModelConfig
+
+    kinds = {f.name: type(getattr(ModelConfig(), f.name)) for f in fields(ModelConfig)}
+    kinds = {k: v for k, v in kinds.items() if v in (bool, int, float, str)}
+    name, sep, value = (part.strip() for part in text.partition("="))
+    if not sep or name not in kinds:
+        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE with FIELD one of {', '.join(kinds)}, got {text!r}")
+    kind = kinds[name]
+    if kind is bool and value.lower() not in ("true", "false"):
+        raise argparse.ArgumentTypeError(f"{name} takes true or false, got {value!r}")
+    try:
+        parsed = value.lower() == "true" if kind is bool else kind(value)
+        replace(ModelConfig(), **{name: parsed})
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{name}={value!r}: {exc}") from None
+    return name, parsed
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -119,6 +148,8 @@ def register(sub) -> None:
     train.add_argument("--loss-weight", type=loss_weight, action="append", default=[], metavar="TERM=W",
                        help="a loss term's weight, repeatable (the fields of planner.losses.LossWeights, "
                             "e.g. target_reach=1.0)")
+    train.add_argument("--model-option", type=model_option, action="append", default=[], metavar="FIELD=VALUE",
+                       help="a field of planner.model.ModelConfig, repeatable (e.g. basis_from_controls=false)")
     train.add_argument("--recovery-fraction", type=cli_args.fraction, default=None,
                        help="share of moving samples that get a perturbed copy with a way back (default 0.5; 0 = off)")
     train.add_argument("--recovery-speed", type=cli_args.non_negative, default=None, metavar="MPS",

@@ -8,7 +8,10 @@ Each figure is one failure that issue 10 found in checkpoints whose open-loop lo
   the road when only the first 0.1 s of each plan is executed);
 - control change: the chosen plans' mean step-to-step yaw-rate change against the expert's;
 - recovery: the ego put 10 degrees askew or 1 m aside (planner.recovery bends its history); the
-  chosen plan's heading error and lateral offset from the logged path after 3 s;
+  chosen plan's heading error and lateral offset from the logged path after 3 s; and the same
+  errors where the planner drives from there for 3 s, replanning every step and moving along the
+  first step of each plan as the bridge moves it (a plan that ends on the lane but puts off its
+  turn keeps the error in closed loop: the off-road drifts on NGSIM I-80, issue 10);
 - departure: at standstill where the log departs, the share of chosen plans that move 1 m;
 - reward top: the share of scenes where argmax r is the candidate nearest the log (min ADE);
 - endpoint gap: how far the motion candidates end from targets the vehicle can reach in the horizon;
@@ -90,6 +93,25 @@ def _reachable(target_x: np.ndarray, speed_mps: float, horizon_s: float, limits)
     return (target_x >= near) & (target_x <= far)
 
 
+def _drive(planner, ls, ego_history: np.ndarray, scenario, recording) -> np.ndarray:
+    """The ego's state after it drives the logged step's horizon from ``ego_history`` (H, 4): each
+    step a plan on the logged agents with the ego's own past, and a move to its first state."""
+    from planner.scene import build_scene, history_from_tracks
+
+    past = np.array(ego_history, dtype=float, copy=True)
+    for k in range(ls.horizon_steps):
+        logged = history_from_tracks(ls.tracks, ls.step + k, len(past))
+        states = logged.states.copy()
+        states[ls.ego] = past
+        valid = logged.valid.copy()
+        valid[ls.ego] = True
+        history = replace(logged, states=states, valid=valid)
+        plan = planner.plan(build_scene(history, time_s=ls.time_s + k * ls.tracks.dt_s, scenario=scenario,
+                                        roadmap=recording.roadmap))
+        past = np.concatenate([past[1:], plan.trajectory[:1]])
+    return past[-1]
+
+
 def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
     """Every figure measured on logged scenes (all but the closed-loop AUROC)."""
     import torch
@@ -104,7 +126,7 @@ def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
     cfg = replace(data_config, recovery=replace(data_config.recovery, fraction=0.0))
     acc: dict[str, list[float]] = {k: [] for k in (
         "first_yaw", "first_accel", "plan_change", "expert_change", "rec_heading", "rec_offset", "departs",
-        "reward_top", "gap", "c", "violating")}
+        "reward_top", "gap", "c", "violating", "loop_heading", "loop_offset")}
     limits = planner.model.config.limits
     horizon_s = cfg.vectorize.horizon_s
     for rec, sc in pairs:
@@ -154,6 +176,9 @@ def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
                         heading, lateral = _path_errors(plan.trajectory[-1], future)
                         acc["rec_heading"].append(heading)
                         acc["rec_offset"].append(lateral)
+                        heading, lateral = _path_errors(_drive(planner, ls, states[e], sc, rec), future)
+                        acc["loop_heading"].append(heading)
+                        acc["loop_offset"].append(lateral)
             moved_log = np.linalg.norm(future[-1, :2] - now[:2])
             if now[3] < 0.5 and moved_log >= DEPARTURE_MOVE_M:
                 acc["departs"].append(float(np.linalg.norm(chosen[-1, :2] - now[:2]) >= DEPARTURE_MOVE_M))
@@ -173,6 +198,8 @@ def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
         "recovery_plans": float(len(acc["rec_heading"])),
         "recovery_heading_deg": mean("rec_heading"),
         "recovery_offset_m": mean("rec_offset"),
+        "closed_loop_recovery_heading_deg": mean("loop_heading"),
+        "closed_loop_recovery_offset_m": mean("loop_offset"),
         "departure_scenes": float(len(acc["departs"])),
         "departure_rate": mean("departs"),
         "reward_top_is_nearest": mean("reward_top"),

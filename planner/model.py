@@ -13,7 +13,9 @@ Pipeline (one scene, batched):
    probability after distance-based suppression (NMS in target space).
 4. Motion estimation: an MLP from [scene embedding, target, the ego's speed, acceleration and yaw
    rate] to the coefficients of smooth acceleration and yaw-rate polynomials that start at the
-   ego's current controls (``control_basis``; or to T free values per control), squashed into the
+   ego's current controls (``control_basis``; ``basis_from_controls=False`` frees the first
+   coefficient too, so that a plan can begin its turn at once: a pinned start lags the executed
+   yaw rate by about a second in closed loop; or to T free values per control), squashed into the
    vehicle's limits and rolled out by the
    differentiable kinematic bicycle with its smoothing filter, from the ego's current state and
    current controls (ego frame). The stop candidates of the scene (planner.stops) join the M
@@ -69,7 +71,7 @@ SPEED_SCALE_MPS = 10.0
 SIZE_SCALE_M = 5.0
 ACCEL_SCALE_MPS2 = 3.0
 SCORE_CONTEXTS = ("scene", "attention")
-LEGACY_CONFIG = {"control_basis": 0, "state_input": False, "filter_from_ego_controls": False, "duplicate_m": 0.0,
+LEGACY_CONFIG = {"control_basis": 0, "basis_from_controls": True, "state_input": False, "filter_from_ego_controls": False, "duplicate_m": 0.0,
                  "score_context": "scene", "gap_features": False}
 """What checkpoints written before these fields existed were trained with."""
 
@@ -89,6 +91,7 @@ class ModelConfig:
     node_mask_fraction: float = 0.15  # VectorNet does not say; BERT's masking rate
     smoothing_tau_s: float = SMOOTHING_TAU_S
     control_basis: int = 5  # degree of the Bernstein polynomials the controls are made of; 0: one output per step
+    basis_from_controls: bool = True  # the polynomials start at the ego's current controls (False: all coefficients free)
     state_input: bool = True  # the motion head sees the ego's speed, acceleration and yaw rate
     filter_from_ego_controls: bool = True  # the control filter starts at the ego's current controls
     duplicate_m: float = 0.2  # a candidate within this of an earlier one at every step is masked
@@ -357,7 +360,9 @@ class ConstraintPlanner(nn.Module):
         self.completion_head = mlp(h, [h], h) if config.node_completion else None
         self.target_head = mlp(h + 2, [h], 1)  # TNT: 2-layer MLPs for the logit and the offset
         self.offset_head = mlp(h + 2, [h], 2)
-        outputs = config.control_basis if config.control_basis else t
+        outputs = t
+        if config.control_basis:
+            outputs = config.control_basis + (0 if config.basis_from_controls else 1)
         self.motion_head = mlp(h + 2 + (3 if config.state_input else 0), [h, h], 2 * outputs)
         if config.control_basis:
             self.register_buffer("basis", bernstein_basis(config.control_basis, t), persistent=False)
@@ -404,16 +409,18 @@ class ConstraintPlanner(nn.Module):
                                  inp.ego_controls[:, 1]], dim=-1)
             parts.append(state[:, None].expand(-1, m, -1))
         raw = self.motion_head(torch.cat(parts, dim=-1))
-        k = cfg.control_basis or t
+        k = raw.shape[-1] // 2
         accel, yaw_rate = bound_controls(raw[..., :k], raw[..., k:], limits=cfg.limits)
-        if cfg.control_basis:
+        if cfg.control_basis and cfg.basis_from_controls:
             # The polynomial starts at the current controls (clipped to the limits); the squashed
             # coefficients keep every value inside them (a Bernstein polynomial stays in the hull).
             lo = inp.ego_controls.new_tensor([-cfg.limits.max_decel_mps2, -cfg.limits.max_yaw_rate_radps])
             hi = inp.ego_controls.new_tensor([cfg.limits.max_accel_mps2, cfg.limits.max_yaw_rate_radps])
             now = inp.ego_controls.clamp(lo, hi)
-            accel = torch.cat([now[:, None, None, 0].expand(-1, m, 1), accel], dim=-1) @ self.basis
-            yaw_rate = torch.cat([now[:, None, None, 1].expand(-1, m, 1), yaw_rate], dim=-1) @ self.basis
+            accel = torch.cat([now[:, None, None, 0].expand(-1, m, 1), accel], dim=-1)
+            yaw_rate = torch.cat([now[:, None, None, 1].expand(-1, m, 1), yaw_rate], dim=-1)
+        if cfg.control_basis:
+            accel, yaw_rate = accel @ self.basis, yaw_rate @ self.basis
         state0 = torch.zeros(emb.shape[0], 1, 4, dtype=emb.dtype, device=emb.device)
         state0[:, 0, 3] = inp.ego_speed
         initial = None

@@ -151,6 +151,22 @@ def test_plans_start_from_the_current_yaw_rate(scenes):
     assert (heading - 0.3).abs().max() < 0.15
 
 
+def test_free_basis_lets_a_plan_leave_the_current_yaw_rate_at_once(scenes):
+    # basis_from_controls=False: every coefficient is the network's, so the first applied yaw rate
+    # is the filter's first step from the current one towards the network's first coefficient.
+    torch.manual_seed(0)
+    model = ConstraintPlanner(ModelConfig(basis_from_controls=False)).eval()
+    assert model.motion_head[-1].out_features == 2 * 6
+    with torch.no_grad():
+        model.motion_head[-1].weight.zero_()
+        model.motion_head[-1].bias.copy_(torch.tensor([0.0] * 6 + [-3.0] * 6))  # yaw-rate coefficients near -1
+        inp = replace(collate_inputs([vectorize(scenes[0])]), ego_controls=torch.tensor([[0.0, 0.3]]))
+        first = model(inp).controls[0, :, 0, 1]
+    alpha = 1.0 - np.exp(-model.config.dt_s / model.config.smoothing_tau_s)
+    target = -model.config.limits.max_yaw_rate_radps * np.tanh(3.0)
+    torch.testing.assert_close(first, torch.full_like(first, 0.3 + alpha * (target - 0.3)), atol=0.02, rtol=0)
+
+
 def test_agent_gaps_are_box_clearances_to_agents_moving_on_at_their_velocity():
     from planner.dataset import collate_inputs
     from planner.model import GAP_CLIP_M, agent_gaps
