@@ -53,7 +53,9 @@ SAMPLE_EVERY_S = 0.5
 AGENT_FUTURE_RADIUS_M = 80.0
 """Agents whose logged future comes this close to the ego are kept for the collision labels: beyond
 the reach of any candidate (30 m/s over 3 s minus the agent's own approach is well inside)."""
-CACHE_FORMAT = 2
+CACHE_FORMAT = 3
+LEGACY_OBSTACLES = {"min_gap_m": 2.0, "close_range_m": 0.0}
+"""The obstacle placements of checkpoints written before the close range (creeping jams) existed."""
 
 
 @dataclass(frozen=True)
@@ -83,7 +85,7 @@ class DataConfig:
         vectorize_fields.setdefault("signal_features", False)
         d["vectorize"] = VectorizeConfig(**vectorize_fields)
         d["recovery"] = RecoveryConfig(**d.get("recovery", {"fraction": 0.0}))
-        d["obstacles"] = ObstacleConfig(**d.get("obstacles", {"fraction": 0.0}))
+        d["obstacles"] = ObstacleConfig(**{**LEGACY_OBSTACLES, **d.get("obstacles", {"fraction": 0.0})})
         return DataConfig(**d)
 
 
@@ -216,25 +218,26 @@ def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[
             way_back = recovery_future(way_back, ego_now, offset, rotation, rec_cfg.return_s, DT_S)
             variants.append((scene_of(bent), way_back, True, boxes))
         draw, where = obs_rng.uniform(), obs_rng.uniform()
-        if draw < obs_cfg.fraction and now[3] >= MIN_SPEED_MPS:
-            variants += _obstacle_variant(ls, boxes, scene_of, config.obstacles.max_decel_mps2, where)
+        # Without the close range (the placements before issue 10's creeping jams) only moving egos.
+        if draw < obs_cfg.fraction and (obs_cfg.close_range_m > 0 or now[3] >= MIN_SPEED_MPS):
+            variants += _obstacle_variant(ls, boxes, scene_of, obs_cfg, where)
         for scene, fut_v, perturbed, agents in variants:
             out.append(_sample(vectorize(scene, vcfg), fut_v, ls, perturbed, agents))
     return out
 
 
 def _obstacle_variant(ls: LoggedStep, boxes: np.ndarray, scene_of: Callable[[StateHistory], Scene],
-                      decel_mps2: float, where: float) -> list:
+                      config: ObstacleConfig, where: float) -> list:
     """The obstacle copy of a logged step whose agents' future boxes are ``boxes`` (planner.obstacles),
     its car ``where`` in [0, 1] along the placements; nothing where the car cannot stand."""
     e, ego_size = ls.ego, ls.tracks.sizes[ls.ego]
     box = place_obstacle(ls.tracks.states[e, ls.step], ls.tracks.states[e, ls.future], float(ego_size[0]),
-                         decel_mps2, where)
+                         config, where)
     if box is None or not blocks_nothing(box, ls.history, e, boxes):
         return []
     scene = scene_of(with_obstacle(ls.history, box))
-    target = stop_candidates(scene, ls.horizon_steps, (decel_mps2,))[0]
-    if not stays_behind(target, box, ego_size, decel_mps2):
+    target = stop_candidates(scene, ls.horizon_steps, (config.max_decel_mps2,))[0]
+    if not stays_behind(target, box, ego_size, config.max_decel_mps2):
         return []
     standing = np.tile(box, (ls.horizon_steps, 1))[None]
     return [(scene, target, True, np.concatenate([boxes, standing]))]

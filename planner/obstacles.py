@@ -3,9 +3,12 @@
 The generated logs seldom hold a car standing in the ego's way closer than the ego could drive, so
 the constraint head never learned that driving through one collides (issue 10: c was 0.95 on the
 candidates through a car standing 12 m ahead), and the motion and reward heads never saw a stop for
-one. An obstacle sample takes a logged sample whose ego moves, puts a standing car on its logged
+one. An obstacle sample takes a logged sample whose log moves, puts a standing car on its logged
 path (uniformly between the nearest point where braking at ``max_decel_mps2`` still stops the ego
-before it and the end of the path its log drives over the horizon), and replaces the logged future
+``OBSTACLE_MIN_GAP_M`` before it and the end of the path its log drives over the horizon, or the
+first ``CLOSE_RANGE_M`` beyond that nearest point where the log drives less far: a slow or
+creeping ego in a jam, which otherwise never met a car standing just ahead and crept into one in
+closed loop, issue 10), and replaces the logged future
 by the stop behind it (``planner.stops``: along the route, IDM's braking, the same menu item the
 planner gets); the car joins the agents' future boxes, so that the
 labels mark every candidate through it as a collision. A placement that overlaps another agent now
@@ -19,44 +22,52 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.rules.idm import IDM_MIN_GAP_M
 from planner.scene import StateHistory
 from sumo_scenarios.geometry import boxes_overlap
 
 OBSTACLE_ID = "conplan-obstacle"
 OBSTACLE_SIZE_M = (4.5, 1.8)
+MIN_TRAVEL_M = 0.5
+"""A log that moves less than this over the horizon gets no car: its target would not change."""
 
 
 @dataclass(frozen=True)
 class ObstacleConfig:
     """Which samples get an obstacle copy (uniform draws), and how hard stopping for it may be."""
 
-    fraction: float = 0.5  # share of the moving samples that get one obstacle copy; 0 = off
+    fraction: float = 0.5  # share of the samples that get one obstacle copy; 0 = off
     max_decel_mps2: float = 3.5
+    min_gap_m: float = 0.5  # the closest a car stands to where the ego could stop: the gap a queue leaves
+    close_range_m: float = 3.0  # where the log drives less far, placements span this much past the nearest
     seed: int = 1
 
     def __post_init__(self):
-        if not 0.0 <= self.fraction <= 1.0 or not self.max_decel_mps2 > 0:
+        if (not 0.0 <= self.fraction <= 1.0 or not self.max_decel_mps2 > 0 or self.min_gap_m < 0
+                or self.close_range_m < 0):
             raise ValueError(f"bad ObstacleConfig: {self}")
 
 
-def place_obstacle(now: np.ndarray, future: np.ndarray, ego_length_m: float, max_decel_mps2: float,
+def place_obstacle(now: np.ndarray, future: np.ndarray, ego_length_m: float, config: ObstacleConfig,
                    u: float) -> np.ndarray | None:
     """The standing car's box (5,) on the logged path (``now`` (4,), ``future`` (T, 4)), at the share
     ``u`` in [0, 1] of the way from the nearest placement (braking from the current speed at
-    ``max_decel_mps2`` stops the ego's front ``IDM_MIN_GAP_M`` before the car's rear) to the end of
-    the logged path; None where that path is too short (the log does not drive through it)."""
+    ``max_decel_mps2`` stops the ego's front ``min_gap_m`` before the car's rear) to the farther of
+    the end of the logged path and ``close_range_m`` beyond the nearest (the path continued
+    straight); None where the log moves less than ``MIN_TRAVEL_M``, or where it does not drive
+    past the nearest placement and ``close_range_m`` is 0."""
     length, width = OBSTACLE_SIZE_M
-    nearest = ego_length_m / 2.0 + float(now[3]) ** 2 / (2.0 * max_decel_mps2) + IDM_MIN_GAP_M + length / 2.0
     path = np.concatenate([now[None, :3], future[:, :3]])
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1))])
-    farthest = arc[-1] - length / 2.0
-    if farthest < nearest:
+    braking = float(now[3]) ** 2 / (2.0 * config.max_decel_mps2)
+    nearest = ego_length_m / 2.0 + braking + config.min_gap_m + length / 2.0
+    farthest = max(arc[-1] - length / 2.0, nearest + config.close_range_m)
+    if arc[-1] < MIN_TRAVEL_M or farthest < nearest or (config.close_range_m == 0 and arc[-1] - length / 2.0 < nearest):
         return None
     reach = nearest + u * (farthest - nearest)
-    x, y = (np.interp(reach, arc, path[:, k]) for k in (0, 1))
-    heading = np.interp(reach, arc, np.unwrap(path[:, 2]))
-    return np.array([x, y, heading, length, width])
+    beyond = max(reach - arc[-1], 0.0)
+    heading = np.interp(min(reach, arc[-1]), arc, np.unwrap(path[:, 2]))
+    x, y = (np.interp(min(reach, arc[-1]), arc, path[:, k]) for k in (0, 1))
+    return np.array([x + beyond * np.cos(heading), y + beyond * np.sin(heading), heading, length, width])
 
 
 def blocks_nothing(box: np.ndarray, history: StateHistory, ego: int, agent_boxes: np.ndarray) -> bool:

@@ -4,12 +4,12 @@ import pytest
 from planner.obstacles import (
     OBSTACLE_ID,
     OBSTACLE_SIZE_M,
+    ObstacleConfig,
     blocks_nothing,
     place_obstacle,
     stays_behind,
     with_obstacle,
 )
-from planner.rules.idm import IDM_MIN_GAP_M
 from planner.scene import StateHistory
 from tests.planner.scenes import constant_history
 
@@ -24,14 +24,29 @@ def straight_future(speed=10.0, steps=30):
 
 def test_the_car_stands_on_the_logged_path_between_the_nearest_stoppable_point_and_the_path_end():
     now = np.array([20.0, -1.6, 0.0, 10.0])
-    near = place_obstacle(now, straight_future(), 4.5, 3.5, 0.0)
-    far = place_obstacle(now, straight_future(), 4.5, 3.5, 1.0)
+    config = ObstacleConfig()
+    near = place_obstacle(now, straight_future(), 4.5, config, 0.0)
+    far = place_obstacle(now, straight_future(), 4.5, config, 1.0)
     gap = (near[0] - OBSTACLE_SIZE_M[0] / 2) - (now[0] + 4.5 / 2)  # front of the ego to the car's rear
-    assert gap == pytest.approx(10.0**2 / (2 * 3.5) + IDM_MIN_GAP_M)
+    assert gap == pytest.approx(10.0**2 / (2 * 3.5) + config.min_gap_m)
     assert far[0] + OBSTACLE_SIZE_M[0] / 2 == pytest.approx(50.0)  # its front at the end of the 3 s path
     assert near[1] == pytest.approx(-1.6) and near[2] == pytest.approx(0.0)
-    # At 3 m/s the log drives 9 m: no car stands where the ego could still stop for it.
-    assert place_obstacle(np.array([20.0, -1.6, 0.0, 3.0]), straight_future(3.0), 4.5, 3.5, 0.5) is None
+
+
+def test_a_slow_ego_meets_a_car_just_ahead_on_its_path_continued():
+    # Creeping at 0.5 m/s the log drives 1.5 m: the car stands within the close range past the
+    # nearest placement, beyond the end of the logged path (continued straight).
+    config = ObstacleConfig()
+    now = np.array([20.0, -1.6, 0.0, 0.5])
+    gaps = [(place_obstacle(now, straight_future(0.5), 4.5, config, u)[0] - OBSTACLE_SIZE_M[0] / 2) - (20.0 + 4.5 / 2)
+            for u in (0.0, 1.0)]
+    braking = 0.5**2 / (2 * 3.5)
+    assert gaps == pytest.approx([braking + config.min_gap_m, braking + config.min_gap_m + config.close_range_m])
+    assert place_obstacle(now, straight_future(0.1), 4.5, config, 0.5) is None  # a log that hardly moves
+    # The placements before the close range: none where the log does not drive through the car.
+    legacy = ObstacleConfig(min_gap_m=2.0, close_range_m=0.0)
+    assert place_obstacle(np.array([20.0, -1.6, 0.0, 3.0]), straight_future(3.0), 4.5, legacy, 0.5) is None
+    assert place_obstacle(np.array([20.0, -1.6, 0.0, 3.0]), straight_future(3.0), 4.5, config, 0.5) is not None
 
 
 def test_a_placement_on_another_agent_is_refused_and_a_clear_one_joins_the_history():
