@@ -401,7 +401,6 @@ class ConstraintPlanner(nn.Module):
         """Trajectories (B, M, T, 4) in the ego frame towards targets (B, M, 2), and the controls
         (B, M, T, 2) they apply."""
         cfg = self.config
-        t = cfg.horizon_steps
         m = targets.shape[1]
         parts = [emb[:, None].expand(-1, m, -1), targets / COORD_SCALE_M]
         if cfg.state_input:
