@@ -27,7 +27,9 @@ import torch
 from planner.checkpoint import file_hash
 from planner.model import ModelInput
 from planner.obstacles import (
+    BESIDE_CLEARANCE_M,
     ObstacleConfig,
+    beside,
     blocks_nothing,
     place_obstacle,
     stays_behind,
@@ -46,6 +48,7 @@ from planner.scene import DT_S, Scene, StateHistory, build_scene, history_from_t
 from planner.stops import stop_candidates
 from planner.vectorize import SceneVectors, VectorizeConfig, trajectory_to_ego_frame, vectorize
 from sumo_scenarios.errors import DataError
+from sumo_scenarios.geometry import boxes_overlap
 from sumo_scenarios.recording import Recording, Scenario
 from sumo_scenarios.tracks import Tracks, tracks_from_log
 
@@ -54,8 +57,9 @@ AGENT_FUTURE_RADIUS_M = 80.0
 """Agents whose logged future comes this close to the ego are kept for the collision labels: beyond
 the reach of any candidate (30 m/s over 3 s minus the agent's own approach is well inside)."""
 CACHE_FORMAT = 3
-LEGACY_OBSTACLES = {"min_gap_m": 2.0, "close_range_m": 0.0}
-"""The obstacle placements of checkpoints written before the close range (creeping jams) existed."""
+LEGACY_OBSTACLES = {"min_gap_m": 2.0, "close_range_m": 0.0, "beside_fraction": 0.0}
+"""The obstacle placements of checkpoints written before the close range (creeping jams) and the
+cars beside the path existed."""
 
 
 @dataclass(frozen=True)
@@ -218,27 +222,43 @@ def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[
             way_back = recovery_future(way_back, ego_now, offset, rotation, rec_cfg.return_s, DT_S)
             variants.append((scene_of(bent), way_back, True, boxes))
         draw, where = obs_rng.uniform(), obs_rng.uniform()
+        # The beside draws only where beside copies exist, so that the others match older caches.
+        side = tuple(obs_rng.uniform(size=3)) if obs_cfg.beside_fraction > 0 else None
         # Without the close range (the placements before issue 10's creeping jams) only moving egos.
         if draw < obs_cfg.fraction and (obs_cfg.close_range_m > 0 or now[3] >= MIN_SPEED_MPS):
-            variants += _obstacle_variant(ls, boxes, scene_of, obs_cfg, where)
+            variants += _obstacle_variant(ls, boxes, scene_of, obs_cfg, where, side)
         for scene, fut_v, perturbed, agents in variants:
             out.append(_sample(vectorize(scene, vcfg), fut_v, ls, perturbed, agents))
     return out
 
 
 def _obstacle_variant(ls: LoggedStep, boxes: np.ndarray, scene_of: Callable[[StateHistory], Scene],
-                      config: ObstacleConfig, where: float) -> list:
+                      config: ObstacleConfig, where: float, side: tuple[float, float, float] | None) -> list:
     """The obstacle copy of a logged step whose agents' future boxes are ``boxes`` (planner.obstacles),
-    its car ``where`` in [0, 1] along the placements; nothing where the car cannot stand."""
+    its car ``where`` in [0, 1] along the placements; with ``side`` (three uniform draws: whether
+    it stands beside the path, the clearance, the side) perhaps beside the path with the log kept
+    as the target; nothing where the car cannot stand."""
     e, ego_size = ls.ego, ls.tracks.sizes[ls.ego]
-    box = place_obstacle(ls.tracks.states[e, ls.step], ls.tracks.states[e, ls.future], float(ego_size[0]),
-                         config, where)
-    if box is None or not blocks_nothing(box, ls.history, e, boxes):
+    now, future = ls.tracks.states[e, ls.step], ls.tracks.states[e, ls.future]
+    box = place_obstacle(now, future, float(ego_size[0]), config, where)
+    if box is None:
+        return []
+    passes = side is not None and side[0] < config.beside_fraction
+    if passes:
+        lo, hi = BESIDE_CLEARANCE_M
+        box = beside(box, float(ego_size[1]), lo + side[1] * (hi - lo), 1.0 if side[2] < 0.5 else -1.0)
+    if not blocks_nothing(box, ls.history, e, boxes):
         return []
     scene = scene_of(with_obstacle(ls.history, box))
-    target = stop_candidates(scene, ls.horizon_steps, (config.max_decel_mps2,))[0]
-    if not stays_behind(target, box, ego_size, config.max_decel_mps2):
-        return []
+    if passes:
+        target = future
+        logged = np.concatenate([future[:, :3], np.broadcast_to(ego_size, (len(future), 2))], axis=1)
+        if boxes_overlap(logged, box[None]).any():
+            return []
+    else:
+        target = stop_candidates(scene, ls.horizon_steps, (config.max_decel_mps2,))[0]
+        if not stays_behind(target, box, ego_size, config.max_decel_mps2):
+            return []
     standing = np.tile(box, (ls.horizon_steps, 1))[None]
     return [(scene, target, True, np.concatenate([boxes, standing]))]
 

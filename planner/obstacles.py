@@ -14,6 +14,11 @@ planner gets); the car joins the agents' future boxes, so that the
 labels mark every candidate through it as a collision. A placement that overlaps another agent now
 or later, or that the stop does not stay behind (with room left to stop at the largest
 deceleration where stopping takes longer than the horizon), is dropped.
+
+A share ``beside_fraction`` of the copies puts the car beside the logged path instead, a lateral
+clearance of ``BESIDE_CLEARANCE_M`` from the ego's box as it passes, and keeps the logged future as
+the target: with only cars in the way to learn from, the planner braked hard for a truck parked
+3.8 m to the side of a free road (issue 10); these teach it that a car it passes is no reason to stop.
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ from sumo_scenarios.geometry import boxes_overlap
 
 OBSTACLE_ID = "conplan-obstacle"
 OBSTACLE_SIZE_M = (4.5, 1.8)
+BESIDE_CLEARANCE_M = (0.3, 1.5)
+"""The lateral gap between the ego's box and a car standing beside its path, drawn uniformly."""
 MIN_TRAVEL_M = 0.5
 """A log that moves less than this over the horizon gets no car: its target would not change."""
 
@@ -39,11 +46,12 @@ class ObstacleConfig:
     max_decel_mps2: float = 3.5
     min_gap_m: float = 0.5  # the closest a car stands to where the ego could stop: the gap a queue leaves
     close_range_m: float = 3.0  # where the log drives less far, placements span this much past the nearest
+    beside_fraction: float = 0.5  # share of the copies whose car stands beside the path, the log kept
     seed: int = 1
 
     def __post_init__(self):
         if (not 0.0 <= self.fraction <= 1.0 or not self.max_decel_mps2 > 0 or self.min_gap_m < 0
-                or self.close_range_m < 0):
+                or self.close_range_m < 0 or not 0.0 <= self.beside_fraction <= 1.0):
             raise ValueError(f"bad ObstacleConfig: {self}")
 
 
@@ -68,6 +76,16 @@ def place_obstacle(now: np.ndarray, future: np.ndarray, ego_length_m: float, con
     heading = np.interp(min(reach, arc[-1]), arc, np.unwrap(path[:, 2]))
     x, y = (np.interp(min(reach, arc[-1]), arc, path[:, k]) for k in (0, 1))
     return np.array([x + beyond * np.cos(heading), y + beyond * np.sin(heading), heading, length, width])
+
+
+def beside(box: np.ndarray, ego_width_m: float, clearance_m: float, side: float) -> np.ndarray:
+    """``box`` (5,) moved sideways (``side`` +1: to the left of its heading, -1: right) until
+    ``clearance_m`` separates it from an ego of ``ego_width_m`` driving through its old place."""
+    shift = side * ((box[4] + ego_width_m) / 2.0 + clearance_m)
+    out = box.copy()
+    out[0] -= shift * np.sin(box[2])
+    out[1] += shift * np.cos(box[2])
+    return out
 
 
 def blocks_nothing(box: np.ndarray, history: StateHistory, ego: int, agent_boxes: np.ndarray) -> bool:

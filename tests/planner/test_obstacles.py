@@ -5,6 +5,7 @@ from planner.obstacles import (
     OBSTACLE_ID,
     OBSTACLE_SIZE_M,
     ObstacleConfig,
+    beside,
     blocks_nothing,
     place_obstacle,
     stays_behind,
@@ -87,7 +88,7 @@ def test_obstacle_samples_stop_behind_a_car_the_labels_see(tiny_recording):
     pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios[:4]]
     plain = DataConfig(recovery=RecoveryConfig(fraction=0.0), obstacles=ObstacleConfig(fraction=0.0))
     base = build_dataset(pairs, plain)
-    ds = build_dataset(pairs, replace(plain, obstacles=ObstacleConfig(fraction=1.0)))
+    ds = build_dataset(pairs, replace(plain, obstacles=ObstacleConfig(fraction=1.0, beside_fraction=0.0)))
     extra = len(ds) - len(base)
     assert extra > 0
     obstacle = np.flatnonzero(ds.a["perturbed"])
@@ -98,3 +99,35 @@ def test_obstacle_samples_stop_behind_a_car_the_labels_see(tiny_recording):
         assert np.allclose(standing, standing[0]) and tuple(standing[0, 3:]) == pytest.approx(OBSTACLE_SIZE_M)
         gt = ds.a["gt"][i]
         assert gt[-1, 3] < gt[0, 3]  # the target brakes
+
+
+def test_a_car_beside_the_path_stands_its_clearance_away_from_a_passing_ego():
+    box = np.array([30.0, -1.6, np.pi / 2, 4.5, 1.8])  # heading north
+    left = beside(box, 1.8, 0.5, 1.0)
+    np.testing.assert_allclose(left, [30.0 - 2.3, -1.6, np.pi / 2, 4.5, 1.8], atol=1e-12)  # left of north is west
+    right = beside(box, 1.8, 0.5, -1.0)
+    assert right[0] == pytest.approx(32.3)
+
+
+def test_beside_samples_keep_the_logged_future_past_a_car_that_stands_clear_of_it(tiny_recording):
+    from dataclasses import replace
+
+    from planner.dataset import DataConfig, build_dataset
+    from planner.recovery import RecoveryConfig
+    from planner.vectorize import states_to_map_frame
+    from sumo_scenarios.geometry import boxes_overlap
+
+    pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios[:4]]
+    plain = DataConfig(recovery=RecoveryConfig(fraction=0.0), obstacles=ObstacleConfig(fraction=0.0))
+    base = build_dataset(pairs, plain)
+    ds = build_dataset(pairs, replace(plain, obstacles=ObstacleConfig(fraction=1.0, beside_fraction=1.0)))
+    added = np.flatnonzero(ds.a["perturbed"])
+    assert len(added) > 0 and len(ds) == len(base) + len(added)
+    logged = {tuple(np.round(base.a["gt"][i].ravel(), 6)) for i in range(len(base))}
+    for i in added:
+        gt = ds.a["gt"][i]
+        assert tuple(np.round(gt.ravel(), 6)) in logged  # the log is the target
+        car = ds.agent_boxes(i)[-1, 0]  # map frame, as the labels read it
+        path = states_to_map_frame(gt.astype(float), ds.a["ego_pose"][i])
+        ego = np.concatenate([path[:, :3], np.tile(ds.a["ego_size"][i], (len(gt), 1))], axis=1)
+        assert not boxes_overlap(ego, car[None]).any()
