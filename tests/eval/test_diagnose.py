@@ -85,3 +85,31 @@ def test_closed_loop_figures_come_from_replay_episodes_of_the_checkpoint(tmp_pat
     assert 0.0 <= figures["closed_loop_chosen_bad_share"] <= 1.0
     share = figures["closed_loop_safe_alternative_share"]
     assert math.isnan(share) or 0.0 <= share <= 1.0
+
+
+@pytest.mark.sumo
+def test_driving_from_a_perturbed_start_moves_along_the_first_step_of_each_plan(tiny_recording):
+    from eval.diagnose import _drive
+    from planner.dataset import DataConfig, logged_steps
+    from planner.recovery import perturb_history
+
+    sc = tiny_recording.scenarios[0]
+    ls = next(s for s in logged_steps(tiny_recording, sc, DataConfig()) if s.tracks.states[s.ego, s.step, 3] > 3.0)
+    seen = []
+
+    class Hold:
+        """Plans to keep the heading and speed it is given."""
+
+        def plan(self, scene):
+            seen.append(scene.ego_now.copy())
+            x, y, h, v = scene.ego_now
+            d = v * 0.1 * np.arange(1, 31)
+            return Plan.single(np.stack([x + d * np.cos(h), y + d * np.sin(h), np.full(30, h), np.full(30, v)], axis=1))
+
+    start = perturb_history(ls.history.states[ls.ego], 0.0, math.radians(10.0))
+    end = _drive(Hold(), ls, start, sc, tiny_recording)
+    assert len(seen) == ls.horizon_steps
+    np.testing.assert_allclose(seen[0], start[-1])
+    x, y, h, v = start[-1]
+    # Each plan is driven for one step and the next plan starts there: 3 s along the 10-degree heading.
+    np.testing.assert_allclose(end, [x + 3.0 * v * np.cos(h), y + 3.0 * v * np.sin(h), h, v], atol=1e-9)
