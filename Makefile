@@ -42,7 +42,7 @@ bench: $(STAMP)
 TRAIN_EPOCHS ?= 4
 TRAIN_FLAGS ?=
 # Each run's best.pt is its best epoch in closed loop on these validation scenarios (issue 10).
-CLOSED_LOOP_FLAGS ?= --closed-loop ind:val:12,trafficjams:val:12 --closed-loop-every-epochs 2 --closed-loop-workers 1
+CLOSED_LOOP_FLAGS ?= --closed-loop ind:val:30,trafficjams:val:30 --closed-loop-every-epochs 2 --closed-loop-workers 1
 SEEDS ?= 0
 TRAIN_DIR := runs/train
 SAMPLES_DIR := runs/train/samples

@@ -17,7 +17,9 @@ import numpy as np
 
 PENALTY = 0.5
 """What each failure kind costs in the score, beside the success it already prevents."""
-DEFAULT_SCENARIOS = "ind:val:12,trafficjams:val:12"
+DEFAULT_SCENARIOS = "ind:val:30,trafficjams:val:30"
+"""60 episodes: on 24 the score moved by a tenth between neighbouring epochs, and it favoured a
+checkpoint that stood back (issue 10)."""
 
 
 @dataclass(frozen=True)
