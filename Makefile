@@ -39,7 +39,7 @@ bench: $(STAMP)
 # The paper's experiment: the four variants x SEEDS on the bundled training splits, one torch thread
 # per run so that `make -j2 train SEEDS="0 1 2 3 4"` runs two at a time and gives the same weights
 # as -j1. `make checkpoints` copies the seed-0 weights (without optimiser state) into the package.
-TRAIN_EPOCHS ?= 4
+TRAIN_EPOCHS ?= 8
 TRAIN_FLAGS ?=
 # Each run's best.pt is its best epoch in closed loop on these validation scenarios (issue 10).
 CLOSED_LOOP_FLAGS ?= --closed-loop ind:val:30,trafficjams:val:30 --closed-loop-every-epochs 2 --closed-loop-workers 1

@@ -114,7 +114,13 @@ def signed_distance(area, points_xy: np.ndarray) -> np.ndarray:
 
 def boxes_offroad(area, boxes: np.ndarray, threshold_m: float = OFFROAD_THRESHOLD_M) -> np.ndarray:
     """Whether any corner of each box (..., 5) lies more than ``threshold_m`` outside ``area``."""
-    return (outside_distance(area, box_corners(boxes)) > threshold_m).any(axis=-1)
+    corners = box_corners(boxes)
+    if threshold_m == 0.0:
+        # Any distance outside: the containment test alone says it (pdm's check, every plan).
+        flat = corners.reshape(-1, 2)
+        outside = ~shapely.intersects_xy(area, flat[:, 0], flat[:, 1])
+        return outside.reshape(corners.shape[:-1]).any(axis=-1)
+    return (outside_distance(area, corners) > threshold_m).any(axis=-1)
 
 
 def hermite_to_zero(u, value, slope):

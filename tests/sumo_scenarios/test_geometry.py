@@ -75,6 +75,16 @@ def test_corner_outside_the_road(out_m, offroad):
     assert bool(boxes_offroad(ROAD, car)) is offroad
 
 
+def test_no_tolerance_flags_any_corner_past_the_edge_and_none_on_it():
+    # The threshold-0 path (the containment test alone) agrees with the distances.
+    rng = np.random.default_rng(1)
+    cars = make_boxes(rng.uniform(-60, 60, 200), rng.uniform(-6, 6, 200), rng.uniform(-3, 3, 200), 4.0, 2.0)
+    expected = (outside_distance(ROAD, box_corners(cars)) > 0.0).any(axis=-1)
+    np.testing.assert_array_equal(boxes_offroad(ROAD, cars, 0.0), expected)
+    assert 0 < expected.sum() < len(cars)
+    assert not boxes_offroad(ROAD, box(0, 2.5), 0.0) and boxes_offroad(ROAD, box(0, 2.51), 0.0)
+
+
 def test_signed_distance_is_negative_inside():
     d = signed_distance(ROAD, np.array([[0.0, 0.0], [0.0, 4.0]]))
     np.testing.assert_allclose(d, [-3.5, 0.5])
