@@ -62,9 +62,11 @@ def test_on_a_straight_road_the_plan_starts_straight_and_steers_smoothly(driver)
 MISSED = "issue 10 open: the shipped checkpoint misses this (measured: {}); strict, so a checkpoint that passes flags it"
 
 
-@pytest.mark.xfail(strict=True, reason=MISSED.format("+10 deg ends at -3.2 deg and 0.32 m left of the lane, "
-                                                     "-10 deg at -8.1 deg and 0.68 m right"))
-@pytest.mark.parametrize("rotation_deg", [10.0, -10.0])
+@pytest.mark.parametrize("rotation_deg", [
+    10.0,
+    pytest.param(-10.0, marks=pytest.mark.xfail(strict=True, reason=MISSED.format(
+        "-10 deg ends at -4.1 deg and 0.22 m right of the lane; +10 deg ends at 0.1 deg and 0.01 m"))),
+])
 def test_a_car_turned_10_degrees_off_its_lane_plans_back_onto_it(driver, rotation_deg):
     scene = make_scene(straight_roadmap(), ego=(30.0, -1.6, 0.0, 10.0))
     bent = perturb_history(scene.ego_states, 0.0, np.radians(rotation_deg))
