@@ -35,8 +35,13 @@ class LearnedPlanner:
 
     name = "learned"
 
-    def __init__(self, checkpoint: str | Path, device: str = "cpu", num_targets: int | None = None):
+    def __init__(self, checkpoint: str | Path, device: str = "cpu", num_targets: int | None = None,
+                 branch_targets: bool = False):
         """``num_targets`` overrides the checkpoint's candidate count M (no weight depends on it).
+        Targets lie on the ego's route only: a planner is given its route, and with the targets on
+        the lanes that branch off it too (``branch_targets=True``, as in training, where they are
+        the target classifier's negatives, and as TNT samples them) it took wrong exits at
+        junctions and drove on to the end of the map (docs/planner.md section 1).
 
         Torch is set to one thread: one scene gains nothing from more, and a plan then does not depend
         on how many cores the machine has or how many episodes run side by side."""
@@ -46,6 +51,9 @@ class LearnedPlanner:
         self.checkpoint_hash = file_hash(checkpoint)
         self.variant = str(ck["variant"])
         self.data_config = DataConfig.from_dict(ck["data_config"])
+        if not branch_targets:
+            vectorize_config = replace(self.data_config.vectorize, branch_length_m=0.0)
+            self.data_config = replace(self.data_config, vectorize=vectorize_config)
         self.device = torch.device(device)
         config = ModelConfig.from_dict(ck["model_config"])
         if num_targets is not None:

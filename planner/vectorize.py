@@ -66,7 +66,8 @@ TARGET_BEHIND_M = 2.0
 from projection error) is representable."""
 TARGET_MARGIN_M = 5.0
 BRANCH_LENGTH_M = 120.0
-"""How far candidates follow a lane that branches off the route: beyond the reach at 30 m/s."""
+"""How far candidates follow a lane that branches off the route: beyond the reach at 30 m/s; 0: no
+candidates off the route."""
 CONTROL_WINDOW_STEPS = 2
 """The ego's current acceleration and yaw rate are differences over its last 2 steps (0.2 s): one
 step of a recorded track is noisy, more lags behind a change."""
@@ -320,7 +321,7 @@ def route_targets(roadmap: RoadMap, route_lanes: tuple[str, ...], spacing_m: flo
     joins = [0.0] + [float(np.linalg.norm(lanes[i].shape[0] - lanes[i - 1].shape[-1])) for i in range(1, len(lanes))]
     lane_end = np.cumsum([ln.length_m + j for ln, j in zip(lanes, joins, strict=True)])
     on_route = set(route_lanes)
-    for i, lane in enumerate(lanes):
+    for i, lane in enumerate(lanes if branch_length_m > 0 else ()):
         nxt = route_lanes[i + 1] if i + 1 < len(route_lanes) else None
         stack = [(succ, float(lane_end[i])) for succ in lane.successors if succ != nxt]
         seen: set[str] = set()

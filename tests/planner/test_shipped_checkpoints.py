@@ -88,3 +88,11 @@ def test_the_plan_stops_before_a_car_standing_12_m_ahead(driver):
     traj = driver.plan(scene).trajectory
     boxes = np.concatenate([traj[:, :3], np.tile(EGO_SIZE, (len(traj), 1))], axis=1)
     assert not boxes_overlap(boxes, car[None]).any()
+
+
+def test_at_a_fork_the_plan_takes_the_routes_turn(driver):
+    # 10 m before the branch that turns right off the straight road, at 9 m/s, the route turning onto it:
+    # with the branch's points among its targets the checkpoint drove straight on.
+    scene = make_scene(straight_roadmap(), ego=(90.0, -1.6, 0.0, 9.0), route=("E0_0", "B_0"))
+    end = driver.plan(scene).trajectory[-1]
+    assert end[1] < -10.0 and end[2] < -0.8  # on the branch, heading south-east

@@ -120,6 +120,13 @@ def test_targets_cover_route_and_branch_within_reach(roadmap):
     assert np.linalg.norm(stopped, axis=1).min() < 0.5  # stopping where it is is representable
 
 
+def test_no_branch_targets_keeps_only_the_route(roadmap):
+    scene = make_scene(roadmap, ego=(80.0, -1.6, 0.0, 10.0))
+    t = vectorize(scene, VectorizeConfig(branch_length_m=0.0)).targets
+    assert np.abs(t[:, 1]).max() < 1e-3  # the route runs straight along the lane; the right turn is gone
+    assert len(t) < len(vectorize(scene, VectorizeConfig()).targets)
+
+
 def test_trajectory_headings_are_wrapped_once_and_stay_continuous():
     pose = np.array([0.0, 0.0, 3.0])
     h = np.array([3.1, 3.2, -3.0])  # map headings that cross +-pi
