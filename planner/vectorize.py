@@ -317,11 +317,13 @@ def route_targets(roadmap: RoadMap, route_lanes: tuple[str, ...], spacing_m: flo
     route = Polyline.from_points(xy)
     grid = np.arange(0.0, route.length_m + 1e-9, spacing_m)
     pts, ss = [route.interpolate(grid)], [grid]
+    if branch_length_m <= 0:
+        return RouteTargets(pts[0], grid)
     # Arc length at the end of each route lane: the lane lengths plus the joins between lanes.
     joins = [0.0] + [float(np.linalg.norm(lanes[i].shape[0] - lanes[i - 1].shape[-1])) for i in range(1, len(lanes))]
     lane_end = np.cumsum([ln.length_m + j for ln, j in zip(lanes, joins, strict=True)])
     on_route = set(route_lanes)
-    for i, lane in enumerate(lanes if branch_length_m > 0 else ()):
+    for i, lane in enumerate(lanes):
         nxt = route_lanes[i + 1] if i + 1 < len(route_lanes) else None
         stack = [(succ, float(lane_end[i])) for succ in lane.successors if succ != nxt]
         seen: set[str] = set()

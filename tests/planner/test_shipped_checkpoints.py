@@ -95,4 +95,4 @@ def test_at_a_fork_the_plan_takes_the_routes_turn(driver):
     # with the branch's points among its targets the checkpoint drove straight on.
     scene = make_scene(straight_roadmap(), ego=(90.0, -1.6, 0.0, 9.0), route=("E0_0", "B_0"))
     end = driver.plan(scene).trajectory[-1]
-    assert end[1] < -10.0 and end[2] < -0.8  # on the branch, heading south-east
+    assert end[1] < -10.0 and end[2] < -0.8  # on the branch, turned towards the south
