@@ -45,6 +45,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from planner.gap_kernel import box_gaps
 from planner.kinematics import SMOOTHING_TAU_S, BicycleLimits, bound_controls, rollout_with_controls
 from planner.scene import DT_S, HORIZON_S
 from planner.vectorize import (
@@ -243,40 +244,21 @@ def agent_gaps(inp: ModelInput, trajectories: torch.Tensor, dt_s: float) -> torc
     larger of the longitudinal and the lateral clearance between the two boxes (negative: they
     overlap; a car in the next lane is its lateral clearance away, not a collision), clipped to
     ``GAP_CLIP_M``. The agents' current states are their history vectors that end now (vectorize's
-    ``TIME`` 0)."""
-    x = inp.vectors
-    b, p_max = inp.polyline_mask.shape
-    t = trajectories.shape[2]
-    slot = inp.polyline_slot[inp.polyline]
+    ``TIME`` 0). No gradient flows through the gaps (planner.gap_kernel computes them)."""
+    x = inp.vectors.detach().cpu().numpy()
+    p_max = inp.polyline_mask.shape[1]
+    scene = inp.polyline_slot.cpu().numpy()[inp.polyline.cpu().numpy()] // p_max
     now = (x[:, TIME] == 0) & (x[:, TYPE_COLUMN + AGENT] == 1)
     ego = now & (x[:, KIND_COLUMN] == 1)
     agents = now & ~ego
-    cols = [X1, Y1, COS, SIN, SPEED, LENGTH, WIDTH]
-    # The agents of each scene in a (B, A_max) layout: A_max is the most agents of one scene, a few
-    # times fewer than its polylines.
-    scene_of = torch.div(slot[agents], p_max, rounding_mode="floor")
-    order = torch.argsort(scene_of, stable=True)
-    scene_of = scene_of[order]
-    counts = torch.bincount(scene_of, minlength=b)
-    a_max = max(int(counts.max()), 1)
-    rank = torch.arange(len(scene_of), device=x.device) - (torch.cumsum(counts, 0) - counts)[scene_of]
-    state = x.new_zeros(b, a_max, len(cols))
-    state[scene_of, rank] = x[agents][order][:, cols]
-    present = torch.zeros(b, a_max, dtype=torch.bool, device=x.device)
-    present[scene_of, rank] = True
-    ego_size = x.new_zeros(b, 2)
-    ego_size[torch.div(slot[ego], p_max, rounding_mode="floor")] = x[ego][:, [LENGTH, WIDTH]]
-    state = state.view(b, 1, a_max, 1, len(cols))
-    xy, heading, speed, size = state[..., 0:2], state[..., 2:4], state[..., 4:5], state[..., 5:7]
-    steps = dt_s * torch.arange(1, t + 1, dtype=x.dtype, device=x.device)
-    future = xy + speed * heading * steps.view(1, 1, 1, t, 1)  # (B, 1, A_max, T, 2)
-    rel = trajectories[:, :, None, :, :2] - future  # (B, N, A_max, T, 2)
-    along = rel[..., 0] * heading[..., 0] + rel[..., 1] * heading[..., 1]
-    across = rel[..., 1] * heading[..., 0] - rel[..., 0] * heading[..., 1]
-    half = (size + ego_size.view(b, 1, 1, 1, 2)) / 2.0
-    gap = torch.maximum(along.abs() - half[..., 0], across.abs() - half[..., 1])
-    gap = gap.masked_fill(~present.view(b, 1, a_max, 1), math.inf).amin(dim=2)
-    return gap.clamp(*GAP_CLIP_M)
+    ego_size = np.zeros((inp.batch_size, 2), dtype=np.float32)
+    ego_size[scene[ego]] = x[ego][:, [LENGTH, WIDTH]]
+    t = trajectories.shape[2]
+    steps = (dt_s * torch.arange(1, t + 1, dtype=torch.float32)).numpy()
+    xy = np.ascontiguousarray(trajectories[..., :2].detach().cpu().numpy(), dtype=np.float32)
+    state = np.ascontiguousarray(x[agents][:, [X1, Y1, COS, SIN, SPEED, LENGTH, WIDTH]], dtype=np.float32)
+    gaps = box_gaps(xy, state, scene[agents], ego_size, steps, *GAP_CLIP_M)
+    return torch.from_numpy(gaps).to(device=trajectories.device, dtype=trajectories.dtype)
 
 
 def greedy_keep(close: np.ndarray) -> np.ndarray:
