@@ -172,10 +172,31 @@ def mlp(in_dim: int, hidden: list[int], out_dim: int) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+class _ScatterMax(torch.autograd.Function):
+    """The max over the rows of each group, with a backward that is one comparison and two index
+    passes: torch's own scatter_reduce("amax") backward cost four times the rest of the subgraph's
+    backward (issue 11). The gradient of each group's max goes to the rows that reach it, split evenly
+    among ties, as torch's does wherever the max is positive (at a max of 0 torch also counts the
+    zero it starts from; those rows are ReLU outputs of 0, whose gradient ReLU drops either way)."""
+
+    @staticmethod
+    def forward(ctx, values: torch.Tensor, index: torch.Tensor, groups: int) -> torch.Tensor:
+        out = values.new_zeros(groups, values.shape[1])
+        out = out.scatter_reduce(0, index[:, None].expand_as(values), values, reduce="amax", include_self=False)
+        ctx.save_for_backward(values, index, out)
+        return out
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        values, index, out = ctx.saved_tensors
+        hit = values == out.index_select(0, index)
+        ties = torch.zeros_like(out).index_add_(0, index, hit.to(grad.dtype))
+        return torch.where(hit, (grad / ties).index_select(0, index), 0.0), None, None
+
+
 def scatter_max(values: torch.Tensor, index: torch.Tensor, groups: int) -> torch.Tensor:
     """(groups, D) max of ``values`` (N, D) over the rows of each group."""
-    out = values.new_zeros(groups, values.shape[1])
-    return out.scatter_reduce(0, index[:, None].expand_as(values), values, reduce="amax", include_self=False)
+    return _ScatterMax.apply(values, index, groups)
 
 
 class PolylineSubgraph(nn.Module):

@@ -186,3 +186,22 @@ def test_agent_gaps_are_box_clearances_to_agents_moving_on_at_their_velocity():
     assert gaps[0, 19].item() == pytest.approx(-1.8)  # 10 m on, inside the standing car
     alone = make_scene(straight_roadmap(), ego=(40.0, -1.6, 0.0, 5.0))
     assert (agent_gaps(collate_inputs([vectorize(alone)]), traj, 0.1) == GAP_CLIP_M[1]).all()
+
+
+def test_scatter_max_gives_torchs_values_and_gradients_and_splits_ties():
+    from planner.model import scatter_max
+
+    g = torch.Generator().manual_seed(0)
+    values = torch.rand(50, 8, generator=g) + 0.1  # positive: where the max is, torch's amax backward is the reference
+    index = torch.sort(torch.randint(0, 12, (50,), generator=g)).values
+    grad = torch.randn(12, 8, generator=g)
+    ours, ref = values.clone().requires_grad_(True), values.clone().requires_grad_(True)
+    out = scatter_max(ours, index, 12)
+    expected = ref.new_zeros(12, 8).scatter_reduce(0, index[:, None].expand(-1, 8), ref, reduce="amax", include_self=False)
+    assert torch.equal(out, expected)
+    out.backward(grad)
+    expected.backward(grad)
+    assert torch.equal(ours.grad, ref.grad)
+    tied = torch.tensor([[1.0], [3.0], [3.0], [2.0]], requires_grad=True)
+    scatter_max(tied, torch.tensor([0, 0, 0, 1]), 2).backward(torch.tensor([[1.0], [5.0]]))
+    assert tied.grad.flatten().tolist() == [0.0, 0.5, 0.5, 5.0]
