@@ -290,7 +290,9 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
     ``best_open_loop.pt`` is the best epoch by the open-loop validation score. With ``closed_loop``,
     every ``closed_loop_every_epochs`` epochs (and after the last) the epoch's checkpoint also
     drives, and ``best.pt`` is the best by closed-loop score: open-loop losses did not tell which
-    checkpoints drive (issue 10). Without it, ``best.pt`` is the open-loop best."""
+    checkpoints drive (issue 10); each epoch that drove is also kept as ``epoch-NN.pt`` (1-based),
+    so that another selection rule can be applied without training again. Without it, ``best.pt``
+    is the open-loop best."""
     from tqdm import tqdm
 
     out_dir = Path(config.out_dir)
@@ -360,6 +362,7 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
             if closed_loop is not None and drives:
                 figures = closed_loop(out_dir / "last.pt")
                 row.update({f"closed_loop_{k}": float(v) for k, v in figures.items()})
+                save_checkpoint(out_dir / f"epoch-{epoch + 1:02d}.pt", {**state, "metrics": row})
                 if figures["score"] > best_closed:
                     best_closed = float(figures["score"])
                     state = {**state, "metrics": row, "best_closed_loop_score": best_closed}

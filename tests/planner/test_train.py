@@ -116,5 +116,8 @@ def test_the_closed_loop_best_epoch_is_best_pt_beside_the_open_loop_best(tmp_pat
     assert driven == [0, 1, 2] and best == tmp_path / "run" / "best.pt"
     assert load_checkpoint(best)["epoch"] == 1 and load_checkpoint(best)["best_closed_loop_score"] == 0.6
     assert (tmp_path / "run" / "best_open_loop.pt").is_file()
+    kept = sorted((tmp_path / "run").glob("epoch-*.pt"))
+    assert [p.name for p in kept] == ["epoch-01.pt", "epoch-02.pt", "epoch-03.pt"]
+    assert [load_checkpoint(p)["metrics"]["closed_loop_score"] for p in kept] == [0.1, 0.6, 0.3]
     rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
     assert [float(r["closed_loop_score"]) for r in rows] == [0.1, 0.6, 0.3]
