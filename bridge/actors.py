@@ -5,7 +5,9 @@ with a route (the ego, and the vehicles SUMO's drivers will take over) is held o
 its route's edges (keepRoute 2 keeps a route whose edge the vehicle is on), mapped onto its route's
 junction lane inside a junction (keepRoute 1), so that SUMO's junction logic sees where it is going.
 A released vehicle's speed and lane-change modes go back to SUMO's defaults and SUMO drives it along
-its route at its own desired speed. States are read back through one subscription per vehicle.
+its route at its own desired speed. States are read back through one subscription per vehicle that
+may be released (a ghost that stays one is where it was put; reading back 200 replayed ghosts every
+step was a fifth of the bridge's cost on the I-80 replay), presence for every vehicle.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ class Actors:
         self.length_m: dict[str, float] = {}
         self.extra_keep: dict[str, int] = {}  # moveToXY flags beyond the mode's: ignore lane permissions
         self.released: set[str] = set()
+        self.read_back: set[str] = set()
         self._route_count = 0
         from_c = api.constants
         self._vars = (from_c.VAR_POSITION, from_c.VAR_ANGLE, from_c.VAR_SPEED)
@@ -68,9 +71,10 @@ class Actors:
         return type_id
 
     def add(self, agent_id: str, kind: str, length_m: float, width_m: float, speed_mps: float,
-            route_edges: list[str], max_speed_mps: float, ego: bool = False) -> None:
+            route_edges: list[str], max_speed_mps: float, ego: bool = False, read_back: bool = True) -> None:
         """Create an agent as a ghost on ``route_edges`` (its matched route, or any edge for a ghost);
-        the ego gets the vType EGO_TYPE, so that SUMO's outputs (FCD) and its GUI mark it.
+        the ego gets the vType EGO_TYPE, so that SUMO's outputs (FCD) and its GUI mark it. With
+        ``read_back``, ``read`` reports its state (an agent that SUMO may drive must be read back).
 
         ``max_speed_mps`` is the fastest it will go: SUMO's drivers accept gaps at junctions by how
         fast a foe could arrive, which for a ghost left at the vehicle type's 55 m/s is far too soon.
@@ -86,7 +90,9 @@ class Actors:
         self.set_max_speed(agent_id, max_speed_mps)
         api.vehicle.setSpeedMode(agent_id, GHOST_SPEED_MODE)
         api.vehicle.setLaneChangeMode(agent_id, GHOST_LANE_CHANGE_MODE)
-        api.vehicle.subscribe(agent_id, self._vars)
+        if read_back:
+            api.vehicle.subscribe(agent_id, self._vars)
+            self.read_back.add(agent_id)
         self.length_m[agent_id] = float(length_m)
         self.extra_keep[agent_id] = IGNORE_PERMISSIONS if kind in ("bicycle", "pedestrian") else 0
 
@@ -138,21 +144,27 @@ class Actors:
 
     def remove(self, agent_id: str) -> None:
         if agent_id in self.api.vehicle.getIDList():
-            self.api.vehicle.unsubscribe(agent_id)  # a subscription to a removed vehicle fails the next step
+            if agent_id in self.read_back:
+                self.api.vehicle.unsubscribe(agent_id)  # a subscription to a removed vehicle fails the next step
             self.api.vehicle.remove(agent_id)
+        self.read_back.discard(agent_id)
         self.length_m.pop(agent_id, None)
         self.extra_keep.pop(agent_id, None)
         self.released.discard(agent_id)
 
     def read(self) -> tuple[list[str], np.ndarray]:
-        """The ids of every agent SUMO has now and their box-centre states (n, 4) ``[x, y, heading, speed]``."""
+        """The ids of every agent SUMO has now and their box-centre states (n, 4) ``[x, y, heading,
+        speed]``: NaN for the agents added without ``read_back``."""
+        ids = [a for a in self.api.vehicle.getIDList() if a in self.length_m]
+        states = np.full((len(ids), 4), np.nan)
         results = self.api.vehicle.getAllSubscriptionResults()
+        rows = [i for i, a in enumerate(ids) if a in results]
+        if not rows:
+            return ids, states
         pos_k, ang_k, spd_k = self._vars
-        ids = [a for a in results if a in self.length_m]
-        if not ids:
-            return ids, np.zeros((0, 4))
-        raw = np.array([(*results[a][pos_k], results[a][ang_k], results[a][spd_k]) for a in ids])
+        raw = np.array([(*results[ids[i]][pos_k], results[ids[i]][ang_k], results[ids[i]][spd_k]) for i in rows])
         heading = sumo_angle_to_heading(raw[:, 2])
-        lengths = np.array([self.length_m[a] for a in ids])
+        lengths = np.array([self.length_m[ids[i]] for i in rows])
         cx, cy = front_to_centre(raw[:, 0], raw[:, 1], heading, lengths)
-        return ids, np.column_stack([cx, cy, heading, raw[:, 3]])
+        states[rows] = np.column_stack([cx, cy, heading, raw[:, 3]])
+        return ids, states

@@ -232,7 +232,7 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
                 state = ego_state if a == ego else tracks.states[a, k]
                 edges = routes[a].edges if a in routes and routes[a].edges else (nearest_edge(roadmap, tracks.kinds[a], state),)
                 actors.add(ids[a], tracks.kinds[a], *tracks.sizes[a], state[3], list(edges), max(desired[a], state[3]),
-                           ego=a == ego)
+                           ego=a == ego, read_back=bool(candidate[a]))
                 in_sumo[a] = True
             if ego_state[3] > desired[ego]:  # the planner drives the ego faster than SUMO was told
                 desired[ego] = ego_state[3]

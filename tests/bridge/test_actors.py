@@ -27,3 +27,20 @@ def test_sumo_reports_the_logged_box_centre(tiny_net, heading_deg):
         assert np.hypot(*(got[:2] - places[i])) < 0.01
         assert abs(np.angle(np.exp(1j * (got[2] - heading)))) < 1e-6
         assert got[3] == pytest.approx(5.0)
+
+
+def test_a_ghost_added_without_read_back_is_present_with_no_state(tiny_net):
+    with SumoSession(tiny_net) as session:
+        actors = Actors(session.api)
+        actors.add("kept", "car", 4.5, 1.8, 5.0, ["W2C"], 5.0, read_back=False)
+        actors.add("read", "car", 4.5, 1.8, 5.0, ["W2C"], 5.0)
+        actors.move(["kept", "read"], np.array([[-60.0, -1.6, 0.0, 5.0], [-30.0, -1.6, 0.0, 5.0]]))
+        session.api.simulationStep()
+        read = dict(zip(*actors.read(), strict=True))
+        actors.remove("kept")
+        actors.remove("read")
+        session.api.simulationStep()
+        assert actors.read()[0] == []
+    assert set(read) == {"kept", "read"}
+    assert np.isnan(read["kept"]).all()
+    assert np.hypot(*(read["read"][:2] - [-30.0, -1.6])) < 0.01
