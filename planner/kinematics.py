@@ -38,6 +38,7 @@ constants). ``smoothing_tau_s=0`` disables it.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -131,17 +132,28 @@ def smooth_controls(controls: torch.Tensor, dt_s: float, tau_s: float = SMOOTHIN
     """
     if tau_s <= 0:
         return controls
-    steps = controls.shape[-1]
     alpha = 1.0 - math.exp(-dt_s / tau_s)
-    k = torch.arange(steps, dtype=controls.dtype, device=controls.device)
-    lag = k[:, None] - k[None, :]
-    zero = torch.zeros((), dtype=controls.dtype)
-    weights = torch.where(lag >= 0, alpha * (1.0 - alpha) ** lag.clamp(min=0), zero)
-    decay = (1.0 - alpha) ** (k + 1)  # how much of the filter's initial value is left at step k
+    weights_t, decay = _filter_matrix(controls.shape[-1], alpha, initial is None, controls.dtype, controls.device)
     if initial is None:
-        weights[:, 0] += decay
-        return controls @ weights.T
-    return controls @ weights.T + initial.to(controls.dtype)[..., None] * decay
+        return controls @ weights_t
+    return controls @ weights_t + initial.to(controls.dtype)[..., None] * decay
+
+
+@functools.lru_cache(maxsize=32)
+def _filter_matrix(steps: int, alpha: float, from_first: bool, dtype: torch.dtype,
+                   device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+    """The low-pass as (T, T) weights (transposed, for ``controls @ weights``) and (T,) the share
+    of the filter's initial value left at each step; ``from_first``: the initial value is the first
+    control. Built once per shape (a closed-loop plan filters 50 candidates with the same matrix)."""
+    with torch.inference_mode(False):  # a plan's cache must serve training's autograd too
+        k = torch.arange(steps, dtype=dtype, device=device)
+        lag = k[:, None] - k[None, :]
+        zero = torch.zeros((), dtype=dtype)
+        weights = torch.where(lag >= 0, alpha * (1.0 - alpha) ** lag.clamp(min=0), zero)
+        decay = (1.0 - alpha) ** (k + 1)  # how much of the filter's initial value is left at step k
+        if from_first:
+            weights[:, 0] += decay
+        return weights.T, decay
 
 
 def step(

@@ -174,3 +174,14 @@ def test_rollout_equals_repeated_steps():
         state = step(state, accel[:, k], yaw[:, k], 0.1)
         expected.append(state)
     torch.testing.assert_close(got, torch.stack(expected, dim=-2), atol=1e-9, rtol=0)
+
+
+def test_the_filter_built_while_planning_serves_training_too():
+    from planner.kinematics import smooth_controls
+
+    with torch.inference_mode():  # a plan builds (and caches) the filter first
+        planned = smooth_controls(torch.ones(2, 17), 0.1, 0.3)
+    controls = torch.ones(2, 17, requires_grad=True)
+    smooth_controls(controls, 0.1, 0.3).sum().backward()
+    assert controls.grad is not None
+    torch.testing.assert_close(planned, torch.ones(2, 17))  # a constant passes the filter unchanged
