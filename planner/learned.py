@@ -36,8 +36,9 @@ class LearnedPlanner:
     name = "learned"
 
     def __init__(self, checkpoint: str | Path, device: str = "cpu", num_targets: int | None = None,
-                 branch_targets: bool = False):
-        """``num_targets`` overrides the checkpoint's candidate count M (no weight depends on it).
+                 branch_targets: bool = False, constraint_power: float = 1.0):
+        """``num_targets`` overrides the checkpoint's candidate count M (no weight depends on it);
+        ``constraint_power`` k chooses by c^k e^r (the paper's c e^r: k = 1).
         Targets lie on the ego's route only: a planner is given its route, and with the targets on
         the lanes that branch off it too (``branch_targets=True``, as in training, where they are
         the target classifier's negatives, and as TNT samples them) it took wrong exits at
@@ -61,6 +62,9 @@ class LearnedPlanner:
         self.model = ConstraintPlanner(config, use_constraint=uses_constraint(self.variant))
         self.model.load_state_dict(ck["model_state"])
         self.model.to(self.device).eval()
+        if not constraint_power >= 0:
+            raise ValueError(f"constraint_power must be at least 0, got {constraint_power}")
+        self.constraint_power = float(constraint_power)
 
     def reset(self, scenario: Scenario, recording: Recording) -> None:
         """Prepare the static features of the episode's map and route, so that the first step is not slow."""
@@ -83,6 +87,6 @@ class LearnedPlanner:
             rewards = out.rewards[0, keep].double().cpu().numpy()
             constraints = out.constraints[0, keep].double().cpu().numpy()
             attention = out.attention[0, : sv.num_polylines].double().cpu().numpy()
-        return Plan.from_scores(states_to_map_frame(traj, sv.ego_pose), rewards, constraints,
+        return Plan.from_scores(states_to_map_frame(traj, sv.ego_pose), rewards, constraints, self.constraint_power,
                                 attention=np.asarray(attention), attention_ids=sv.polyline_ids,
                                 planning_time_s=time.perf_counter() - t0)

@@ -53,21 +53,25 @@ class Plan:
         return Plan(traj, np.zeros(1), one, one, 0)
 
     @staticmethod
-    def from_scores(candidates: np.ndarray, rewards: np.ndarray, constraints: np.ndarray, **extra) -> Plan:
-        """A plan that picks the most probable candidate under P = c e^r / sum(c e^r)."""
-        probs = selection_probabilities(rewards, constraints)
+    def from_scores(candidates: np.ndarray, rewards: np.ndarray, constraints: np.ndarray,
+                    constraint_power: float = 1.0, **extra) -> Plan:
+        """A plan that picks the most probable candidate under P = c^k e^r / sum(c^k e^r), k =
+        ``constraint_power`` (the paper's P: k = 1)."""
+        probs = selection_probabilities(rewards, constraints, constraint_power)
         return Plan(np.asarray(candidates, float), np.asarray(rewards, float), np.asarray(constraints, float),
                     probs, int(np.argmax(probs)), **extra)
 
 
-def selection_probabilities(rewards: np.ndarray, constraints: np.ndarray) -> np.ndarray:
-    """P(tau) = c(tau) e^r(tau) / sum_i c(tau_i) e^r(tau_i), stable for large rewards.
+def selection_probabilities(rewards: np.ndarray, constraints: np.ndarray, constraint_power: float = 1.0) -> np.ndarray:
+    """P(tau) = c(tau)^k e^r(tau) / sum_i c(tau_i)^k e^r(tau_i), stable for large rewards; the paper's
+    P with k = ``constraint_power`` = 1. A larger k trusts the constraint head more against the
+    reward head: the two were trained apart, so the scale between log c and r is a choice.
 
     When every constraint value is 0 the constraint carries no preference and P falls back to the
     reward softmax.
     """
     r = np.asarray(rewards, dtype=float)
-    c = np.clip(np.asarray(constraints, dtype=float), 0.0, 1.0)
+    c = np.clip(np.asarray(constraints, dtype=float), 0.0, 1.0) ** constraint_power
     w = np.exp(r - r.max())
     cw = c * w
     total = cw.sum()

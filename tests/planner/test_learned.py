@@ -71,3 +71,26 @@ def test_the_candidate_count_can_be_lowered_at_inference(tmp_path):
     # and the stop candidates close both lists.
     np.testing.assert_allclose(few.candidates[:2], full.candidates[:2], atol=1e-5)
     np.testing.assert_allclose(few.candidates[-2:], full.candidates[-2:], atol=1e-5)
+
+
+def test_a_constraint_power_chooses_by_c_to_that_power_times_e_to_the_r():
+    from planner.plan import selection_probabilities
+
+    r, c = np.array([2.0, 0.0]), np.array([0.5, 1.0])
+    assert Plan.from_scores(np.zeros((2, 3, 4)), r, c).chosen == 0  # the paper: 0.5 e^2 > e^0
+    strict = Plan.from_scores(np.zeros((2, 3, 4)), r, c, constraint_power=4.0)  # 0.5^4 e^2 = 0.46 < 1
+    assert strict.chosen == 1
+    np.testing.assert_allclose(strict.probabilities, selection_probabilities(r, c ** 4.0))
+    np.testing.assert_allclose(Plan.from_scores(np.zeros((2, 3, 4)), r, c, constraint_power=0.0).probabilities,
+                               np.exp(r) / np.exp(r).sum())
+
+
+def test_the_learned_planner_takes_a_constraint_power(tmp_path):
+    path = checkpoint(tmp_path, "collision+offroad+stuck")
+    scene = make_scene(straight_roadmap(), ego=(20.0, -1.6, 0.0, 8.0), agents=[("lead", "car", 35.0, -1.6, 0.0, 0.0)])
+    paper, strict = LearnedPlanner(path).plan(scene), LearnedPlanner(path, constraint_power=3.0).plan(scene)
+    np.testing.assert_array_equal(paper.constraints, strict.constraints)
+    weights = strict.constraints ** 3.0 * np.exp(strict.rewards - strict.rewards.max())
+    np.testing.assert_allclose(strict.probabilities, weights / weights.sum(), rtol=1e-9)
+    with pytest.raises(ValueError, match="constraint_power"):
+        LearnedPlanner(path, constraint_power=-1.0)
