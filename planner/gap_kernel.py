@@ -3,7 +3,7 @@
 Written with torch broadcasting, the gaps of N candidates to A agents over T steps were a dozen
 (B, N, A, T) temporaries and their per-call overhead: a sixth of a closed-loop plan. Here each
 agent visits only the candidates of its own scene, with the same float32 formulas in the same order
-(the figures are equal bit for bit to the broadcast version, tests/planner/test_model.py). Compiled
+(the figures are equal bit for bit to a broadcast version: tests/planner/test_gap_kernel.py). Compiled
 once and cached on disk (``cache=True``).
 """
 

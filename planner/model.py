@@ -175,9 +175,10 @@ def mlp(in_dim: int, hidden: list[int], out_dim: int) -> nn.Sequential:
 class _ScatterMax(torch.autograd.Function):
     """The max over the rows of each group, with a backward that is one comparison and two index
     passes: torch's own scatter_reduce("amax") backward took about half of a training step (issue
-    11: 205 ms per pooling call on a batch of 128 scenes, against 55 ms forward and backward here). The gradient of each group's max goes to the rows that reach it, split evenly
-    among ties, as torch's does wherever the max is positive (at a max of 0 torch also counts the
-    zero it starts from; those rows are ReLU outputs of 0, whose gradient ReLU drops either way)."""
+    11: 205 ms per pooling call on a batch of 128 scenes, against 55 ms forward and backward here).
+    The gradient of each group's max goes to the rows that reach it, split evenly among ties, as
+    torch's does wherever the max is positive (at a max of 0 torch also counts the zero it starts
+    from; those rows are ReLU outputs of 0, whose gradient ReLU drops either way)."""
 
     @staticmethod
     def forward(ctx, values: torch.Tensor, index: torch.Tensor, groups: int) -> torch.Tensor:
