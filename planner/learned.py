@@ -46,6 +46,9 @@ class LearnedPlanner:
 
         Torch is set to one thread: one scene gains nothing from more, and a plan then does not depend
         on how many cores the machine has or how many episodes run side by side."""
+        if not constraint_power >= 0:
+            raise ValueError(f"constraint_power must be at least 0, got {constraint_power}")
+        self.constraint_power = float(constraint_power)
         torch.set_num_threads(1)
         ck = load_checkpoint(checkpoint)
         self.checkpoint = Path(checkpoint)
@@ -62,9 +65,6 @@ class LearnedPlanner:
         self.model = ConstraintPlanner(config, use_constraint=uses_constraint(self.variant))
         self.model.load_state_dict(ck["model_state"])
         self.model.to(self.device).eval()
-        if not constraint_power >= 0:
-            raise ValueError(f"constraint_power must be at least 0, got {constraint_power}")
-        self.constraint_power = float(constraint_power)
 
     def reset(self, scenario: Scenario, recording: Recording) -> None:
         """Prepare the static features of the episode's map and route, so that the first step is not slow."""
