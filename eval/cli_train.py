@@ -23,6 +23,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
             overrides[name] = str(value) if isinstance(value, Path) else value
     if args.no_oversample:
         overrides["oversample"] = False
+    if args.onpolicy_epochs or args.onpolicy_share is not None:
+        from dataclasses import replace
+
+        from planner.onpolicy import OnPolicyConfig
+
+        onpolicy = OnPolicyConfig(epochs=tuple(args.onpolicy_epochs))
+        if args.onpolicy_share is not None:
+            onpolicy = replace(onpolicy, share=args.onpolicy_share)
+        overrides["onpolicy"] = onpolicy
     if args.loss_weight:
         from dataclasses import replace
 
@@ -57,6 +66,17 @@ def _cmd_train(args: argparse.Namespace) -> int:
     best = train_from_cli(args.variant, args.seed, args.data, args.epochs, args.out, closed_loop, **overrides)
     print(f"best checkpoint: {best}")
     return 0
+
+
+def epoch_list(text: str) -> tuple[int, ...]:
+    """``2,4,6``: comma-separated epochs, each at least 1."""
+    try:
+        epochs = tuple(int(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        epochs = ()
+    if not epochs or min(epochs) < 1:
+        raise argparse.ArgumentTypeError(f"expected comma-separated epochs of at least 1, e.g. 2,4,6, got {text!r}")
+    return epochs
 
 
 def loss_weight(text: str) -> tuple[str, float]:
@@ -117,7 +137,8 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
-RUN_FILES = ("best.pt", "best_open_loop.pt", "last.pt", "metrics.csv", "tensorboard", "samples", ".*.partial")
+RUN_FILES = ("best.pt", "best_open_loop.pt", "last.pt", "epoch-*.pt", "onpolicy-e*.npz", "metrics.csv", "tensorboard",
+             "samples", ".*.partial")
 """What `train` writes into its run directory (planner.train); it refuses one that holds anything else."""
 
 
@@ -157,6 +178,11 @@ def register(sub) -> None:
     train.add_argument("--obstacle-fraction", type=cli_args.fraction, default=None,
                        help="share of moving samples that get a copy with a car standing in the ego's way and "
                             "the stop behind it as the target (default 0.5; 0 = off)")
+    train.add_argument("--onpolicy-epochs", type=epoch_list, default=(), metavar="E,E,...",
+                       help="after these epochs (1-based) the model drives the training scenarios under log "
+                            "replay and c also trains on the states it reached (planner.onpolicy; default: off)")
+    train.add_argument("--onpolicy-share", type=cli_args.non_negative, default=None,
+                       help="on-policy batches per epoch as a share of the logged ones (default 0.25)")
     train.add_argument("--closed-loop", default=DEFAULT_SCENARIOS, metavar="SELECTION",
                        help=f"validation scenarios the checkpoints drive (default {DEFAULT_SCENARIOS}; 'none' = off)")
     train.add_argument("--closed-loop-every-epochs", type=cli_args.at_least(1), default=None,

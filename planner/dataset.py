@@ -171,22 +171,29 @@ class LoggedStep:
         return slice(self.step + 1, self.step + 1 + self.horizon_steps)
 
 
-def logged_steps(rec: Recording, sc: Scenario, config: DataConfig) -> Iterator[LoggedStep]:
-    """Every ``sample_every_s`` from the scenario's start, the steps whose ego has its full logged
-    future horizon (the training samples and the diagnostics cut the same scenes)."""
+def scenario_tracks(rec: Recording, sc: Scenario, config: DataConfig) -> tuple[Tracks, int, int, int]:
+    """The scenario's tracks (from one history before its start), the ego's index in them, and the
+    first and last steps that can be planned from (a full history before, a full logged horizon after)."""
     if abs(rec.meta.frame_rate_hz * DT_S - 1.0) > 1e-6:
         raise DataError(rec.root / "recording.json", "meta.frame_rate_hz", f"{1 / DT_S:g} Hz (resampled logs)",
                         f"{rec.meta.frame_rate_hz}")
-    horizon = config.horizon_steps
     hist = config.vectorize.history_steps
     t0 = sc.start_s - DT_S * (hist - 1)
     tracks = tracks_from_log(rec.log, t0, sc.end_s, DT_S, str(rec.root / "log.parquet"))
     if sc.ego_id not in tracks.ids:
         raise DataError(rec.root / "log.parquet", "agent_id", f"the ego {sc.ego_id!r} of scenario {sc.id}", "absent")
-    e = tracks.index(sc.ego_id)
+    return tracks, tracks.index(sc.ego_id), hist - 1, tracks.steps - config.horizon_steps - 1
+
+
+def logged_steps(rec: Recording, sc: Scenario, config: DataConfig) -> Iterator[LoggedStep]:
+    """Every ``sample_every_s`` from the scenario's start, the steps whose ego has its full logged
+    future horizon (the training samples and the diagnostics cut the same scenes)."""
+    horizon = config.horizon_steps
+    hist = config.vectorize.history_steps
+    tracks, e, first, last = scenario_tracks(rec, sc, config)
     others = np.array([i for i in range(len(tracks.ids)) if i != e], dtype=int)
     every = max(1, int(round(config.sample_every_s / DT_S)))
-    for step in range(hist - 1, tracks.steps - horizon, every):
+    for step in range(first, last + 1, every):
         if not tracks.valid[e, step] or not tracks.valid[e, step + 1: step + 1 + horizon].all():
             continue
         yield LoggedStep(tracks.t0_s + step * DT_S, step, history_from_tracks(tracks, step, hist), tracks, e,
@@ -333,7 +340,8 @@ class PlannerDataset:
         )
 
 
-def _pack(samples: list[dict], net_index: list[int], net_paths: list[str], digest: str) -> dict[str, np.ndarray]:
+def pack_samples(samples: list[dict], net_index: list[int], net_paths: list[str], digest: str) -> dict[str, np.ndarray]:
+    """Samples (``_sample``'s dicts) as the flat arrays of a PlannerDataset."""
     def offsets(sizes):
         return np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
 
@@ -384,7 +392,7 @@ def build_dataset(pairs: Sequence[tuple[Recording, Scenario]], config: DataConfi
     if not samples:
         raise DataError(None, "scenarios", "at least one sample with a full logged future horizon",
                         f"none in {len(pairs)} scenario(s)")
-    arrays = _pack(samples, net_index, net_paths, digest)
+    arrays = pack_samples(samples, net_index, net_paths, digest)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f"{path.name}.{os.getpid()}.partial.npz")  # runs side by side may race

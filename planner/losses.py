@@ -163,13 +163,18 @@ def completion_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tens
 
 
 def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: torch.Tensor | None,
-               weights: LossWeights, balanced_constraint: bool = False) -> tuple[torch.Tensor, dict[str, float]]:
+               weights: LossWeights, balanced_constraint: bool = False,
+               imitation: bool = True) -> tuple[torch.Tensor, dict[str, float]]:
     """The weighted sum of every term of one forward pass, and each term's value.
 
     ``out`` is a ModelOutput with its teacher trajectory, ``inputs`` the ModelInput, ``gt`` (B, T, 4)
     the ground truth in the ego frame and ``labels`` (B, N) the constraint labels of the candidates
     (None: the variant trains no constraint head); ``balanced_constraint`` for the ``all`` labels.
+    ``imitation=False`` leaves out every term that imitates ``gt`` (on-policy samples: only the
+    constraint and node completion, which need no expert).
     """
+    if not imitation:
+        return _add_unsupervised(out.rewards.new_zeros(()), {}, out, labels, weights, balanced_constraint)
     gt_end = gt[:, -1, :2]
     cls, offset = target_loss(out.target_logits, out.target_offsets, inputs.targets, inputs.target_mask, gt_end)
     motion = motion_loss(out.teacher_trajectory, gt)
@@ -187,6 +192,13 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
     total = (weights.target * (cls + offset) + weights.motion * motion + weights.heading * heading
              + weights.speed * speed + weights.control_change * change + weights.target_reach * reach
              + weights.reward * reward)
+    return _add_unsupervised(total, parts, out, labels, weights, balanced_constraint)
+
+
+def _add_unsupervised(total: torch.Tensor, parts: dict, out: ModelOutput, labels: torch.Tensor | None,
+                      weights: LossWeights, balanced_constraint: bool) -> tuple[torch.Tensor, dict[str, float]]:
+    """``total`` plus the terms that need no expert trajectory: constraint (when labelled) and node
+    completion; every term's value."""
     if labels is not None:
         parts["constraint"] = constraint_loss(out.constraint_logits, labels, balanced_constraint)
         total = total + weights.constraint * parts["constraint"]

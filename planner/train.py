@@ -33,6 +33,7 @@ from planner.labels import (
 )
 from planner.losses import LossWeights, positive_target, total_loss
 from planner.model import ConstraintPlanner, ModelConfig, ModelInput, ModelOutput
+from planner.onpolicy import OnPolicyConfig, collect
 from planner.variants import DEFAULT_VARIANT, label_kinds, uses_constraint
 from planner.vectorize import COS, SIN, SPEED, X0, Y1, states_to_map_frame
 from sumo_scenarios.errors import DataError
@@ -67,6 +68,7 @@ class TrainConfig:
     ego_history_dropout: float = 0.0  # share of training scenes whose ego history is dropped (ChauffeurNet)
     labels: str = "all"  # planner.labels.LABEL_SCHEMES: "all" (issue 10) or "paper"
     oversample: bool = True  # rare manoeuvres drawn more often (sample_weights)
+    onpolicy: OnPolicyConfig = field(default_factory=OnPolicyConfig)  # c taught on its own drives (planner.onpolicy)
     closed_loop_every_epochs: int = 2  # with a closed-loop validator: how often it runs
     cache_dir: str | None = None  # vectorised samples; None: <out_dir>/samples
     resume: str | None = None  # a checkpoint (last.pt) to continue from
@@ -144,15 +146,18 @@ def drop_ego_history(inp: ModelInput, rate: float, generator: torch.Generator) -
 
 def train_step(model: ConstraintPlanner, opt: torch.optim.Optimizer, batch: Batch, kinds: LabelKinds,
                weights: LossWeights, mask_generator: torch.Generator, ego_history_dropout: float = 0.0,
-               scheme: str = "all") -> dict[str, float]:
+               scheme: str = "all", imitation: bool = True) -> dict[str, float]:
     """One step of Algorithm 1: forward, label the generated candidates, one optimiser step.
-    Returns the loss and each of its terms."""
+    Returns the loss and each of its terms. ``imitation=False`` (on-policy samples, which no expert
+    drove) trains the constraint stream and node completion only."""
     model.train()
     inputs = drop_ego_history(batch.inputs, ego_history_dropout, mask_generator)
     batch = replace(batch, inputs=inputs)
-    out = model(batch.inputs, gt_target=batch.gt[:, -1, :2], node_mask=model.node_mask(batch.inputs, mask_generator))
+    gt_target = batch.gt[:, -1, :2] if imitation else None
+    out = model(batch.inputs, gt_target=gt_target, node_mask=model.node_mask(batch.inputs, mask_generator))
     labels = label_batch(out, batch, kinds, scheme)[0] if model.use_constraint else None
-    loss, parts = total_loss(out, batch.inputs, batch.gt, labels, weights, balanced_constraint=scheme == "all")
+    loss, parts = total_loss(out, batch.inputs, batch.gt, labels, weights, balanced_constraint=scheme == "all",
+                             imitation=imitation)
     opt.zero_grad(set_to_none=True)
     loss.backward()
     opt.step()
@@ -276,6 +281,52 @@ class _Logs:
             self.tb.close()
 
 
+def onpolicy_path(out_dir: Path, epoch: int) -> Path:
+    """Where the on-policy samples collected after the 1-based ``epoch`` are kept (a resumed run reloads them)."""
+    return out_dir / f"onpolicy-e{epoch:02d}.npz"
+
+
+def save_onpolicy(out_dir: Path, epoch: int, ds: PlannerDataset) -> None:
+    path = onpolicy_path(out_dir, epoch)
+    tmp = path.with_name(f"{path.stem}.partial.npz")
+    np.savez(tmp, **ds.a)
+    tmp.replace(path)
+
+
+def load_onpolicy(out_dir: Path, epoch: int) -> PlannerDataset | None:
+    """The collection after ``epoch``, None when it found no sample (so nothing was written)."""
+    path = onpolicy_path(out_dir, epoch)
+    if not path.is_file():
+        return None
+    with np.load(path, allow_pickle=False) as f:
+        return PlannerDataset({k: f[k] for k in f.files})
+
+
+def onpolicy_batches(pool: Sequence[PlannerDataset], logged_batches: int, share: float, batch_size: int,
+                     generator: torch.Generator) -> list[tuple[PlannerDataset, list[int], bool]]:
+    """``share`` x ``logged_batches`` batches drawn uniformly (with replacement) from every sample of
+    the collections in ``pool``, each batch from one collection."""
+    sizes = torch.tensor([len(ds) for ds in pool], dtype=torch.float64)
+    count = round(share * logged_batches) if len(pool) else 0
+    out = []
+    for _ in range(count):
+        k = int(torch.multinomial(sizes, 1, generator=generator))
+        idx = torch.randint(len(pool[k]), (min(batch_size, len(pool[k])),), generator=generator)
+        out.append((pool[k], idx.tolist(), False))
+    return out
+
+
+def interleave(main: list, extra: list) -> list:
+    """``extra`` spread evenly between the items of ``main`` (order kept within each)."""
+    out, placed = [], 0
+    for i, item in enumerate(main):
+        out.append(item)
+        due = (i + 1) * len(extra) // len(main) if main else len(extra)
+        out += extra[placed:due]
+        placed = max(placed, due)
+    return out + extra[placed:]
+
+
 ClosedLoopValidator = Callable[[Path], dict[str, float]]
 """Runs closed-loop episodes with a checkpoint and returns their figures, ``score`` (higher is better)
 among them. The evaluation layer provides it (planner does not import the bridge)."""
@@ -327,6 +378,9 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
         best_path, open_path = out_dir / "best.pt", out_dir / "best_open_loop.pt"
         n = len(train_ds)
         weights = torch.from_numpy(sample_weights(train_ds) if config.oversample else np.ones(n))
+        onpolicy = config.onpolicy if model.use_constraint else OnPolicyConfig()
+        pool = [load_onpolicy(out_dir, e) for e in onpolicy.epochs if e <= start_epoch]
+        pool = [ds for ds in pool if ds is not None]
         for epoch in range(start_epoch, config.epochs):
             lr = config.learning_rate * config.lr_decay ** (epoch // config.lr_decay_every_epochs)
             for group in opt.param_groups:
@@ -336,18 +390,31 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
                                       generator=torch.Generator().manual_seed(config.seed * 100_003 + epoch))
             mask_gen = torch.Generator().manual_seed(config.seed * 100_019 + epoch)
             sums: dict[str, float] = {}
-            batches = range(0, n, config.batch_size)
+            extra = onpolicy_batches(pool, len(range(0, n, config.batch_size)), onpolicy.share, config.batch_size,
+                                     torch.Generator().manual_seed(config.seed * 100_043 + epoch))
+            steps = interleave([(train_ds, order[lo: lo + config.batch_size].tolist(), True)
+                                for lo in range(0, n, config.batch_size)], extra)
+            seen = {True: 0, False: 0}
             t0 = time.perf_counter()
-            for lo in tqdm(batches, desc=f"epoch {epoch + 1}/{config.epochs}", disable=not config.progress, leave=False):
-                batch = train_ds.batch(order[lo: lo + config.batch_size].tolist())
+            for ds, idx, imitation in tqdm(steps, desc=f"epoch {epoch + 1}/{config.epochs}", disable=not config.progress,
+                                           leave=False):
+                batch = ds.batch(idx)
+                prefix = "" if imitation else "onpolicy_"
                 for k, v in train_step(model, opt, batch, kinds, config.loss, mask_gen, config.ego_history_dropout,
-                                       config.labels).items():
-                    sums[k] = sums.get(k, 0.0) + v * len(batch.ego_pose)
-            row = {f"train_{k}": v / n for k, v in sums.items()}
-            row["train_samples_per_s"] = n / max(time.perf_counter() - t0, 1e-9)
+                                       config.labels, imitation).items():
+                    sums[prefix + k] = sums.get(prefix + k, 0.0) + v * len(idx)
+                seen[imitation] += len(idx)
+            row = {f"train_{k}": v / seen[not k.startswith("onpolicy_")] for k, v in sums.items()}
+            row["train_samples_per_s"] = (seen[True] + seen[False]) / max(time.perf_counter() - t0, 1e-9)
             row["lr"] = lr
             metrics = evaluate(model, val_ds, kinds, config.labels)
             row.update({f"val_{k}": v for k, v in metrics.items()})
+            if onpolicy.collects_after(epoch):
+                got, counts = collect(model, train_data, config.data, kinds, onpolicy, f"e{epoch + 1:02d}")
+                row.update({f"onpolicy_{k}": v for k, v in counts.items()})
+                if got is not None:
+                    save_onpolicy(out_dir, epoch + 1, got)
+                    pool.append(got)
             improved = metrics["score"] < best_score
             best_score = min(best_score, metrics["score"])
             state = planner_payload(model, config.variant, config.data, train_config=asdict(config),
