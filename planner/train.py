@@ -379,8 +379,17 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
         n = len(train_ds)
         weights = torch.from_numpy(sample_weights(train_ds) if config.oversample else np.ones(n))
         onpolicy = config.onpolicy if model.use_constraint else OnPolicyConfig()
-        pool = [load_onpolicy(out_dir, e) for e in onpolicy.epochs if e <= start_epoch]
-        pool = [ds for ds in pool if ds is not None]
+        pool, resumed_counts = [], {}
+        for e in sorted(onpolicy.epochs):
+            got = load_onpolicy(out_dir, e) if e <= start_epoch else None
+            if got is None and e == start_epoch and config.resume:
+                # Resumed from the end of a collecting epoch with no collection here (a run trained
+                # without on-policy samples, or one that found none): collect with its weights now.
+                got, resumed_counts = collect(model, train_data, config.data, kinds, onpolicy, f"e{e:02d}")
+                if got is not None:
+                    save_onpolicy(out_dir, e, got)
+            if got is not None:
+                pool.append(got)
         for epoch in range(start_epoch, config.epochs):
             lr = config.learning_rate * config.lr_decay ** (epoch // config.lr_decay_every_epochs)
             for group in opt.param_groups:
@@ -405,6 +414,8 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
                     sums[prefix + k] = sums.get(prefix + k, 0.0) + v * len(idx)
                 seen[imitation] += len(idx)
             row = {f"train_{k}": v / seen[not k.startswith("onpolicy_")] for k, v in sums.items()}
+            row.update({f"onpolicy_{k}": v for k, v in resumed_counts.items()})
+            resumed_counts = {}
             row["train_samples_per_s"] = (seen[True] + seen[False]) / max(time.perf_counter() - t0, 1e-9)
             row["lr"] = lr
             metrics = evaluate(model, val_ds, kinds, config.labels)

@@ -87,18 +87,23 @@ def test_onpolicy_batches_train_the_constraint_head_and_not_the_imitation_heads(
 @pytest.mark.slow
 def test_a_resumed_onpolicy_run_repeats_the_uninterrupted_one(tmp_path, tiny_recording):
     pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios[:3]]
+    on = OnPolicyConfig(epochs=(1,), share=0.5)
 
-    def cfg(name, epochs, resume=None):
+    def cfg(name, epochs, onpolicy=on, resume=None):
         return TrainConfig(out_dir=str(tmp_path / name), epochs=epochs, batch_size=8, progress=False,
-                           cache_dir=str(tmp_path / "cache"), resume=resume, onpolicy=OnPolicyConfig(epochs=(1,), share=0.5))
+                           cache_dir=str(tmp_path / "cache"), resume=resume, onpolicy=onpolicy)
 
     whole = load_checkpoint(train(cfg("whole", 2), pairs).parent / "last.pt")
     assert (tmp_path / "whole" / "onpolicy-e01.npz").is_file()
     assert float(whole["metrics"]["train_onpolicy_constraint"]) > 0
+    # Resumed after the collection, and from a run that never collected (it collects on resuming).
     train(cfg("part", 1), pairs)
-    resumed = load_checkpoint(train(cfg("part", 2, resume=str(tmp_path / "part" / "last.pt")), pairs).parent / "last.pt")
-    for k, v in whole["model_state"].items():
-        assert torch.equal(v, resumed["model_state"][k]), k
+    train(cfg("plain", 1, onpolicy=OnPolicyConfig()), pairs)
+    assert not (tmp_path / "plain" / "onpolicy-e01.npz").exists()
+    for name in ("part", "plain"):
+        resumed = load_checkpoint(train(cfg(name, 2, resume=str(tmp_path / name / "last.pt")), pairs).parent / "last.pt")
+        for k, v in whole["model_state"].items():
+            assert torch.equal(v, resumed["model_state"][k]), (name, k)
 
 
 def test_the_onpolicy_epochs_option_reads_a_comma_separated_list():
