@@ -47,17 +47,20 @@ SEEDS ?= 0
 TRAIN_DIR := runs/train
 SAMPLES_DIR := runs/train/samples
 VARIANTS := baseline collision collision+offroad collision+offroad+stuck
-TRAIN_RUNS := $(foreach s,$(SEEDS),$(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s$(s)/best.pt))
+TRAIN_RUNS := $(foreach s,$(SEEDS),$(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s$(s)/finished))
 
 scenarios: $(STAMP)
 	$(BIN)/conplan scenarios build
 
 train: $(TRAIN_RUNS)
 
-$(TRAIN_DIR)/%/best.pt: | scenarios
-	run=$*; $(BIN)/conplan train --variant $${run%-s*} --seed $${run##*-s} --data ind,trafficjams \
-	  --epochs $(TRAIN_EPOCHS) --threads 1 --samples-cache $(SAMPLES_DIR) --out $(TRAIN_DIR)/$* --quiet \
-	  $(CLOSED_LOOP_FLAGS) $(TRAIN_FLAGS)
+# A run is finished when its `finished` stamp is there: best.pt appears at the first validation, and
+# an interrupted run goes on from its last.pt.
+$(TRAIN_DIR)/%/finished: | scenarios
+	run=$*; dir=$(TRAIN_DIR)/$*; resume=; if [ -f $$dir/last.pt ]; then resume="--resume $$dir/last.pt"; fi; \
+	$(BIN)/conplan train --variant $${run%-s*} --seed $${run##*-s} --data ind,trafficjams \
+	  --epochs $(TRAIN_EPOCHS) --threads 1 --samples-cache $(SAMPLES_DIR) --out $$dir --quiet \
+	  $(CLOSED_LOOP_FLAGS) $(TRAIN_FLAGS) $$resume && touch $@
 
 # docs/results.md: every run of $(TRAIN_DIR) (the shipped checkpoints when empty), the rule-based
 # planners, ablations with the runs of make train-long and make train-dropout.
@@ -71,7 +74,7 @@ train-dropout:
 	$(MAKE) train SEEDS=0 TRAIN_DIR=runs/train-dropout VARIANTS="baseline collision+offroad+stuck" \
 	  TRAIN_FLAGS="--ego-history-dropout 0.5"
 
-checkpoints: $(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s0/best.pt)
+checkpoints: $(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s0/finished)
 	for v in $(VARIANTS); do \
 	  $(BIN)/conplan export-checkpoint $(TRAIN_DIR)/$$v-s0/best.pt planner/checkpoints/$$v.pt || exit 1; \
 	done
