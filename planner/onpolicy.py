@@ -6,11 +6,12 @@ r preferred as safe while it left the road (issue 10: seed 2's off-road episodes
 0.5-0.8 on the chosen off-road plan against 0.1-0.2 on the other off-road candidates). Collision and
 off-road labels need no expert: they come from the map and the other agents' logged futures, so c
 can be taught on any state. After chosen epochs the current model drives every training scenario
-for ``drive_s`` from its start under log replay (the others follow their logs, the ego moves along the first step
-of each plan, as the bridge moves it), and every ``sample_every_s`` the scene becomes a sample that
-trains c alone (DAgger, Ross et al. 2011, for the constraint head only: no expert drove those
-states, so the imitation terms never see them). The samples of every collection are kept (DAgger's
-aggregation) and drawn beside the logged ones.
+for ``drive_s`` from its start under log replay (the others follow their logs; the ego moves along
+the first step of each plan, as the bridge moves it, with targets on its route, as the learned
+planner draws them), and every ``sample_every_s`` the scene becomes a sample that trains c alone
+(DAgger, Ross et al. 2011, for the constraint head only: no expert drove those states, so the
+imitation terms never see them). The samples of every collection are kept (DAgger's aggregation)
+and drawn beside the logged ones.
 
 The stuck label compares a candidate with the log's own motion from that time (the logged future
 shifted to start at the ego); a scene is kept only when its candidates, as the collecting model
@@ -21,7 +22,7 @@ little).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -127,6 +128,8 @@ def collect(model: ConstraintPlanner, pairs: Sequence[tuple[Recording, Scenario]
     samples (None when no scene qualified) and the collection's counts."""
     horizon = data_config.horizon_steps
     hist = data_config.vectorize.history_steps
+    # Targets on the route only, as the learned planner drives (planner.learned: branch_targets).
+    vcfg = replace(data_config.vectorize, branch_length_m=0.0)
     every = max(1, int(round(config.sample_every_s / DT_S)))
     active: list[_Rollout] = []
     for rec, sc in pairs:
@@ -142,7 +145,7 @@ def collect(model: ConstraintPlanner, pairs: Sequence[tuple[Recording, Scenario]
     while active:
         for lo in range(0, len(active), ROLLOUT_BATCH):
             chunk = active[lo: lo + ROLLOUT_BATCH]
-            svs = [vectorize(r.scene(hist), data_config.vectorize) for r in chunk]
+            svs = [vectorize(r.scene(hist), vcfg) for r in chunk]
             with torch.inference_mode():
                 out = model(collate_inputs(svs))
             counts["plans"] += len(chunk)
