@@ -9,6 +9,8 @@ box centre in the map frame and the heading counter-clockwise from +x.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 import shapely
 
@@ -84,6 +86,85 @@ def box_polygon(box) -> shapely.Polygon:
     return shapely.Polygon(box_corners(np.asarray(box, dtype=float)))
 
 
+INTERIOR_CELL_M = 1.0
+INTERIOR_MAX_CELLS = 1_000_000
+"""The interior grid's cells: 1 m, coarser where a map's bounding box would need more cells."""
+_INTERIOR_GRIDS: dict[int, tuple[object, InteriorGrid]] = {}
+_INTERIOR_CACHE = 32
+
+
+@dataclass(frozen=True)
+class InteriorGrid:
+    """The cells of a square grid over an area's bounding box that lie wholly inside the area.
+
+    A cell that no piece of the area's border enters lies wholly inside or wholly outside, and its
+    centre tells which. A point in an inside cell is inside for sure, with no polygon test: on a
+    road map nearly every ego corner is, and the exact test is left to the few near the border.
+    """
+
+    x0_m: float
+    y0_m: float
+    cell_m: float
+    inside: np.ndarray = field(repr=False)  # (nx, ny) bool
+
+    @staticmethod
+    def of(area) -> InteriorGrid:
+        xmin, ymin, xmax, ymax = shapely.bounds(area)
+        cell = max(INTERIOR_CELL_M, float(np.sqrt((xmax - xmin) * (ymax - ymin) / INTERIOR_MAX_CELLS)))
+        nx, ny = int((xmax - xmin) // cell) + 1, int((ymax - ymin) // cell) + 1
+        # The border, cut into pieces shorter than half a cell: each piece's bounding box (with a
+        # margin for rounding) meets at most 2 x 2 cells, and every cell it meets is marked.
+        parts = shapely.get_parts(shapely.segmentize(shapely.boundary(area), cell / 2.0))
+        xy, part = shapely.get_coordinates(parts, return_index=True)
+        same = part[1:] == part[:-1]
+        a, b = xy[:-1][same], xy[1:][same]
+        border = np.zeros((nx, ny), dtype=bool)
+        eps = 1e-6
+        lo = np.floor((np.minimum(a, b) - eps - [xmin, ymin]) / cell).astype(int)
+        hi = np.floor((np.maximum(a, b) + eps - [xmin, ymin]) / cell).astype(int)
+        for ix in (lo[:, 0], hi[:, 0]):
+            for iy in (lo[:, 1], hi[:, 1]):
+                ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+                border[ix[ok], iy[ok]] = True
+        cx, cy = np.meshgrid(xmin + (np.arange(nx) + 0.5) * cell, ymin + (np.arange(ny) + 0.5) * cell, indexing="ij")
+        inside = ~border & shapely.intersects_xy(area, cx, cy)
+        return InteriorGrid(float(xmin), float(ymin), cell, inside)
+
+    def certainly_inside(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Whether each point lies in an inside cell (False says nothing)."""
+        fx = (x - self.x0_m) / self.cell_m
+        fy = (y - self.y0_m) / self.cell_m
+        nx, ny = self.inside.shape
+        ok = (fx >= 0) & (fx < nx) & (fy >= 0) & (fy < ny)
+        # Truncation is the floor for the non-negative indices that count.
+        cell = np.where(ok, fx, 0.0).astype(np.intp) * ny + np.where(ok, fy, 0.0).astype(np.intp)
+        return self.inside.ravel()[cell] & ok
+
+
+def interior_grid(area) -> InteriorGrid:
+    """The InteriorGrid of ``area``, built on first use and kept while the area is in use (by identity)."""
+    key = id(area)
+    hit = _INTERIOR_GRIDS.get(key)
+    if hit is not None and hit[0] is area:
+        return hit[1]
+    grid = InteriorGrid.of(area)
+    if len(_INTERIOR_GRIDS) >= _INTERIOR_CACHE:
+        _INTERIOR_GRIDS.pop(next(iter(_INTERIOR_GRIDS)))
+    _INTERIOR_GRIDS[key] = (area, grid)
+    return grid
+
+
+def intersects_xy(area, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``shapely.intersects_xy(area, x, y)`` (inside or on the border), the same answer, with the
+    polygon test only for the points outside the area's interior grid cells."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    out = interior_grid(area).certainly_inside(x, y)
+    rest = np.flatnonzero(~out.ravel())
+    if len(rest):
+        out.ravel()[rest] = shapely.intersects_xy(area, x.ravel()[rest], y.ravel()[rest])
+    return out
+
+
 def outside_distance(area, points_xy: np.ndarray) -> np.ndarray:
     """Distance (m) of each point (..., 2) outside ``area``; 0 for points inside or on its border.
 
@@ -93,7 +174,7 @@ def outside_distance(area, points_xy: np.ndarray) -> np.ndarray:
     pts = np.asarray(points_xy, dtype=float)
     flat = pts.reshape(-1, 2)
     out = np.zeros(len(flat))
-    inside = shapely.intersects_xy(area, flat[:, 0], flat[:, 1])
+    inside = intersects_xy(area, flat[:, 0], flat[:, 1])
     idx = np.flatnonzero(~inside)
     if len(idx):
         out[idx] = shapely.distance(area, shapely.points(flat[idx]))
@@ -118,7 +199,7 @@ def boxes_offroad(area, boxes: np.ndarray, threshold_m: float = OFFROAD_THRESHOL
     if threshold_m == 0.0:
         # Any distance outside: the containment test alone says it (pdm's check, every plan).
         flat = corners.reshape(-1, 2)
-        outside = ~shapely.intersects_xy(area, flat[:, 0], flat[:, 1])
+        outside = ~intersects_xy(area, flat[:, 0], flat[:, 1])
         return outside.reshape(corners.shape[:-1]).any(axis=-1)
     return (outside_distance(area, corners) > threshold_m).any(axis=-1)
 

@@ -9,6 +9,8 @@ from sumo_scenarios.geometry import (
     box_polygon,
     boxes_offroad,
     boxes_overlap,
+    interior_grid,
+    intersects_xy,
     make_boxes,
     outside_distance,
     signed_distance,
@@ -96,3 +98,26 @@ def test_the_hermite_blend_leaves_its_value_and_slope_and_ends_flat_at_zero():
     h, dh, _ = hermite_to_zero(np.array([0.0, 1.0]), 2.0, 0.5)
     np.testing.assert_allclose(h, [2.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(dh, [0.5, 0.0], atol=1e-12)
+
+
+def test_the_interior_grid_gives_shapelys_answer_on_borders_holes_and_far_points():
+    # A 20 m square with a 4 m hole, and a thin diagonal strip apart from it.
+    square = shapely.Polygon([(0, 0), (20, 0), (20, 20), (0, 20)], holes=[[(8, 8), (12, 8), (12, 12), (8, 12)]])
+    strip = shapely.LineString([(30, 0), (60, 25)]).buffer(0.7)
+    area = shapely.union(square, strip)
+    shapely.prepare(area)
+    grid = interior_grid(area)
+    assert interior_grid(area) is grid and grid.inside.any()
+    # Cells: an inside one, none in the hole, none across the thin strip's border.
+    assert grid.certainly_inside(np.array([3.5]), np.array([3.5]))[0]
+    assert not grid.certainly_inside(np.array([10.0]), np.array([10.0]))[0]
+    lattice = np.arange(-3.0, 64.0, 0.25)
+    x, y = (v.ravel() for v in np.meshgrid(lattice, lattice))
+    x = np.concatenate([x, [0.0, 20.0, 8.0, 12.0, 1e6]])  # points on the outer border and the hole's
+    y = np.concatenate([y, [5.0, 20.0, 10.0, 9.0, 0.0]])
+    expected = shapely.intersects_xy(area, x, y)
+    assert np.array_equal(intersects_xy(area, x, y), expected)
+    assert expected[-5:-1].all() and not expected[-1]
+    # Only what the grid calls inside skips the polygon test, and it is inside.
+    certain = grid.certainly_inside(x, y)
+    assert certain.sum() > 0.3 * expected.sum() and expected[certain].all()
