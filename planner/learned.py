@@ -36,9 +36,11 @@ class LearnedPlanner:
     name = "learned"
 
     def __init__(self, checkpoint: str | Path, device: str = "cpu", num_targets: int | None = None,
-                 branch_targets: bool = False, constraint_power: float = 1.0):
+                 branch_targets: bool = False, constraint_power: float = 1.0, follow_candidate: bool | None = None):
         """``num_targets`` overrides the checkpoint's candidate count M (no weight depends on it);
-        ``constraint_power`` k chooses by c^k e^r (the paper's c e^r: k = 1).
+        ``constraint_power`` k chooses by c^k e^r (the paper's c e^r: k = 1); ``follow_candidate``
+        adds (True) or drops (False) the route-following candidate of planner.stops whatever the
+        checkpoint was trained with (None: as trained).
         Targets lie on the ego's route only: a planner is given its route, and with the targets on
         the lanes that branch off it too (``branch_targets=True``, as in training, where they are
         the target classifier's negatives, and as TNT samples them) it took wrong exits at
@@ -57,6 +59,9 @@ class LearnedPlanner:
         self.data_config = DataConfig.from_dict(ck["data_config"])
         if not branch_targets:
             vectorize_config = replace(self.data_config.vectorize, branch_length_m=0.0)
+            self.data_config = replace(self.data_config, vectorize=vectorize_config)
+        if follow_candidate is not None:
+            vectorize_config = replace(self.data_config.vectorize, follow_candidate=bool(follow_candidate))
             self.data_config = replace(self.data_config, vectorize=vectorize_config)
         self.device = torch.device(device)
         config = ModelConfig.from_dict(ck["model_config"])

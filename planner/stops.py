@@ -28,9 +28,12 @@ STOP_DECELS_MPS2 = (1.5, 3.0, 5.0)
 
 
 def stop_candidates(scene: Scene, steps: int, decels_mps2: tuple[float, ...] = STOP_DECELS_MPS2,
-                    limits: BicycleLimits = DEFAULT_LIMITS) -> np.ndarray:
+                    limits: BicycleLimits = DEFAULT_LIMITS, follow: bool = False) -> np.ndarray:
     """Trajectories (1 + len(decels), T, 4) in the map frame: stop behind the first agent ahead on
-    the route (or, with none, at the end of the longest braking), then stop at each deceleration."""
+    the route (or, with none, at the end of the longest braking), then stop at each deceleration.
+    ``follow`` puts first one more that stops for nothing: IDM along the route behind the agents in
+    its lane at the route's desired speed (pdm's centre proposal), a candidate that keeps moving on
+    the road where the motion candidates leave it."""
     horizon_s = steps * scene.dt_s
     window, s_ego = window_around(scene.route, scene.ego_now, horizon_s, limits)
     obstacles, _ = scene_obstacles(scene, window)
@@ -42,7 +45,7 @@ def stop_candidates(scene: Scene, steps: int, decels_mps2: tuple[float, ...] = S
     in_lane = ((obstacles.d_max_m >= -half_width) & (obstacles.d_min_m <= half_width)
                & (obstacles.s_centre_m > s_ego))
     first = obstacles.s_rear_m[in_lane].min() if in_lane.any() else braking.max()
-    stop_s = np.concatenate([[first], braking])
+    stop_s = np.concatenate([[np.inf] if follow else [], [first], braking])
     n = len(stop_s)
     states, _ = follow_paths(window, scene.ego_now, np.zeros(n), np.ones(n), obstacles, half_width, length,
                              steps, scene.dt_s, limits, stop_s_m=stop_s)

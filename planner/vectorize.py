@@ -89,6 +89,7 @@ class VectorizeConfig:
     target_accel_mps2: float = DEFAULT_LIMITS.max_accel_mps2
     branch_length_m: float = BRANCH_LENGTH_M
     stop_decels_mps2: tuple[float, ...] = STOP_DECELS_MPS2  # planner.stops; () adds no stop candidates
+    follow_candidate: bool = False  # planner.stops: also one that follows the route without stopping
     signal_features: bool = True  # traffic-light vectors and columns; False: the columns before signals
 
     def __post_init__(self):
@@ -466,8 +467,8 @@ def vectorize(scene: Scene, config: VectorizeConfig = VectorizeConfig()) -> Scen
     targets = to_ego_frame(target_candidates(scene, config), pose)
     accel, yaw_rate = current_controls(scene.ego_states, scene.ego_valid, scene.dt_s)
     steps = config.horizon_steps
-    stops = (stop_candidates(scene, steps, config.stop_decels_mps2) if config.stop_decels_mps2
-             else np.zeros((0, steps, 4)))
+    stops = (stop_candidates(scene, steps, config.stop_decels_mps2, follow=config.follow_candidate)
+             if config.stop_decels_mps2 else np.zeros((0, steps, 4)))
     return SceneVectors(
         vectors=vectors[:, : config.num_features].astype(np.float32),
         polyline=np.concatenate([agent_idx, map_idx, signal_idx]).astype(np.int64),

@@ -94,3 +94,15 @@ def test_the_learned_planner_takes_a_constraint_power(tmp_path):
     np.testing.assert_allclose(strict.probabilities, weights / weights.sum(), rtol=1e-9)
     with pytest.raises(ValueError, match="constraint_power"):
         LearnedPlanner(path, constraint_power=-1.0)
+
+
+def test_the_follow_candidate_can_be_added_at_inference(tmp_path):
+    path = checkpoint(tmp_path, "collision+offroad+stuck")
+    scene = make_scene(straight_roadmap(), ego=(20.0, -1.6, 0.0, 8.0))
+    plain, more = LearnedPlanner(path).plan(scene), LearnedPlanner(path, follow_candidate=True).plan(scene)
+    assert len(more.candidates) == len(plain.candidates) + 1
+    # Every candidate of the plain menu is still there; the new one drives on along the lane.
+    gap = np.abs(more.candidates[:, None] - plain.candidates[None]).max(axis=(2, 3))  # (N + 1, N)
+    assert (gap.min(axis=0) < 1e-4).all()
+    new = more.candidates[int(np.argmax(gap.min(axis=1)))]
+    assert new[-1, 0] - 20.0 > 20.0 and np.abs(new[:, 1] + 1.6).max() < 0.05
