@@ -44,12 +44,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
         from planner.model import ModelConfig
 
         overrides["model"] = replace(ModelConfig(), **dict(args.model_option))
-    if args.recovery_fraction is not None or args.recovery_speed is not None or args.obstacle_fraction is not None:
+    if (args.recovery_fraction is not None or args.recovery_speed is not None or args.obstacle_fraction is not None
+            or args.follow_candidate):
         from dataclasses import replace
 
         from planner.dataset import DataConfig
 
         data = DataConfig()
+        if args.follow_candidate:
+            data = replace(data, vectorize=replace(data.vectorize, follow_candidate=True))
         recovery, obstacles = data.recovery, data.obstacles
         if args.recovery_fraction is not None:
             recovery = replace(recovery, fraction=args.recovery_fraction)
@@ -179,6 +182,9 @@ def register(sub) -> None:
     train.add_argument("--obstacle-fraction", type=cli_args.fraction, default=None,
                        help="share of moving samples that get a copy with a car standing in the ego's way and "
                             "the stop behind it as the target (default 0.5; 0 = off)")
+    train.add_argument("--follow-candidate", action="store_true",
+                       help="put a route-following candidate (IDM along the route, planner.stops) beside the stop "
+                            "candidates, in training and in the checkpoint's planner")
     train.add_argument("--onpolicy-epochs", type=epoch_list, default=(), metavar="E,E,...",
                        help="after these epochs (1-based) the model drives the training scenarios under log "
                             "replay and c also trains on the states it reached (planner.onpolicy; default: off)")

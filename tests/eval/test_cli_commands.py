@@ -82,8 +82,11 @@ def test_train_options_reach_the_training_configuration(tmp_path, monkeypatch):
     args = ["train", "--variant", "collision", "--data", "ind,trafficjams", "--out", str(tmp_path / "run"),
             "--recovery-fraction", "0.3", "--recovery-speed", "2", "--labels", "paper", "--no-oversample",
             "--loss-weight", "target_reach=1.5", "--loss-weight", "reward=0.5", "--obstacle-fraction", "0",
-            "--model-option", "basis_from_controls=false", "--model-option", "num_targets=20"]
+            "--model-option", "basis_from_controls=false", "--model-option", "num_targets=20",
+            "--follow-candidate", "--onpolicy-epochs", "2,4", "--onpolicy-share", "0.5"]
     assert main(args) == 0
+    assert seen["data_config"].vectorize.follow_candidate is True
+    assert (seen["onpolicy"].epochs, seen["onpolicy"].share) == ((2, 4), 0.5)
     assert (seen["model"].basis_from_controls, seen["model"].num_targets, seen["model"].hidden) == (False, 20, 64)
     recovery = seen["data_config"].recovery
     assert (recovery.fraction, recovery.max_speed_change_mps) == (0.3, 2.0)
