@@ -137,10 +137,24 @@ def collate_inputs(scenes: Sequence[SceneVectors]) -> ModelInput:
 
 # ------------------------------------------------------------------------------- sample cutting
 
+HASH_OMITTED_DEFAULTS = (("vectorize", "follow_candidate", False),)
+"""Configuration fields added after sample caches and training runs were made: at these values they
+are left out of the hash, so that those caches stay valid and those runs resumable."""
+
+
+def hashed_config(config: DataConfig) -> dict:
+    """The configuration as the cache key hashes it (``asdict`` less ``HASH_OMITTED_DEFAULTS``)."""
+    d = asdict(config)
+    for section, name, default in HASH_OMITTED_DEFAULTS:
+        if d[section][name] == default:
+            del d[section][name]
+    return d
+
+
 def data_hash(pairs: Sequence[tuple[Recording, Scenario]], config: DataConfig) -> str:
     """A hash of the recordings' files, the scenarios and the configuration (the cache key)."""
     h = hashlib.sha256()
-    h.update(json.dumps({"format": CACHE_FORMAT, "config": asdict(config)}, sort_keys=True).encode())
+    h.update(json.dumps({"format": CACHE_FORMAT, "config": hashed_config(config)}, sort_keys=True).encode())
     digests: dict[str, str] = {}
     for rec, sc in pairs:
         key = str(rec.root)

@@ -30,6 +30,17 @@ def test_samples_are_cached_by_content(tmp_path, tiny_recording):
     assert (np.abs(ds.a["gt"][:, 0, 1]) < 1.0).all()  # the ego's future in its own frame starts ahead
 
 
+def test_a_field_added_later_leaves_the_cache_key_as_it_was_at_its_default():
+    from dataclasses import replace
+
+    from planner.dataset import hashed_config
+
+    config = DataConfig()
+    assert "follow_candidate" not in hashed_config(config)["vectorize"]  # caches and runs made before it stay valid
+    follow = replace(config, vectorize=replace(config.vectorize, follow_candidate=True))
+    assert hashed_config(follow)["vectorize"]["follow_candidate"] is True
+
+
 @pytest.mark.sumo
 def test_resumed_training_repeats_an_uninterrupted_run(tmp_path, tiny_recording):
     pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios[:2]]
