@@ -287,6 +287,7 @@ def onpolicy_path(out_dir: Path, epoch: int) -> Path:
 
 
 def save_onpolicy(out_dir: Path, epoch: int, ds: PlannerDataset) -> None:
+    """Write a collection atomically (flat arrays, no pickles), so that a killed run leaves none half-written."""
     path = onpolicy_path(out_dir, epoch)
     tmp = path.with_name(f"{path.stem}.partial.npz")
     np.savez(tmp, **ds.a)
