@@ -287,13 +287,19 @@ def _obstacle_variant(ls: LoggedStep, boxes: np.ndarray, scene_of: Callable[[Sta
 def future_boxes(ls: LoggedStep, radius_m: float) -> np.ndarray:
     """(A, T, 5) the logged boxes over the horizon of the agents whose future comes within
     ``radius_m`` of the ego now (NaN where absent): what the collision labels test against."""
-    tracks, others, future = ls.tracks, ls.others, ls.future
+    return agent_future_boxes(ls.tracks, ls.others, ls.future, ls.tracks.states[ls.ego, ls.step, :2], radius_m)
+
+
+def agent_future_boxes(tracks: Tracks, others: np.ndarray, future: slice, centre_xy: np.ndarray,
+                       radius_m: float) -> np.ndarray:
+    """(A, T, 5) the boxes of ``others`` over the steps ``future`` of ``tracks``, for the agents whose
+    future comes within ``radius_m`` of ``centre_xy`` (NaN where absent)."""
     fut_states = tracks.states[others, future]
     fut_valid = tracks.valid[others, future]
-    near = np.linalg.norm(fut_states[..., :2] - tracks.states[ls.ego, ls.step, :2], axis=-1) <= radius_m
+    near = np.linalg.norm(fut_states[..., :2] - centre_xy, axis=-1) <= radius_m
     keep = (near & fut_valid).any(axis=1)
     boxes = np.concatenate([fut_states[keep, :, :3],
-                            np.broadcast_to(tracks.sizes[others[keep], None, :], (int(keep.sum()), ls.horizon_steps, 2))],
+                            np.broadcast_to(tracks.sizes[others[keep], None, :], (int(keep.sum()), fut_states.shape[1], 2))],
                            axis=-1)
     boxes[~fut_valid[keep]] = np.nan
     return boxes

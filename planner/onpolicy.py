@@ -22,7 +22,7 @@ little).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -30,6 +30,7 @@ import torch
 from planner.dataset import (
     DataConfig,
     PlannerDataset,
+    agent_future_boxes,
     collate_inputs,
     pack_samples,
     scenario_tracks,
@@ -78,14 +79,12 @@ class _Rollout:
     past_valid: np.ndarray  # (H,) the logged history's validity, True from the first driven state on
     first_step: int
     last_step: int  # the last step with the full logged horizon after it
-    step: int = -1
+    step: int = field(init=False)
+    others: np.ndarray = field(init=False, repr=False)  # the indices of every track but the ego's
 
     def __post_init__(self):
         self.step = self.first_step
-
-    @property
-    def others(self) -> np.ndarray:
-        return np.array([i for i in range(len(self.tracks.ids)) if i != self.ego], dtype=int)
+        self.others = np.array([i for i in range(len(self.tracks.ids)) if i != self.ego], dtype=int)
 
     def scene(self, history_steps: int) -> Scene:
         """The scene now: the others from the log, the ego from its driven history."""
@@ -101,15 +100,8 @@ class _Rollout:
 
     def agent_boxes(self, horizon: int, radius_m: float) -> np.ndarray:
         """(A, T, 5) logged future boxes of the agents that come within ``radius_m`` of the ego (NaN where absent)."""
-        others = self.others
-        fut = slice(self.step + 1, self.step + 1 + horizon)
-        st, valid = self.tracks.states[others, fut], self.tracks.valid[others, fut]
-        near = np.linalg.norm(st[..., :2] - self.past[-1, :2], axis=-1) <= radius_m
-        keep = (near & valid).any(axis=1)
-        boxes = np.concatenate([st[keep, :, :3], np.broadcast_to(self.tracks.sizes[others[keep], None, :],
-                                                                  (int(keep.sum()), horizon, 2))], axis=-1)
-        boxes[~valid[keep]] = np.nan
-        return boxes
+        return agent_future_boxes(self.tracks, self.others, slice(self.step + 1, self.step + 1 + horizon),
+                                  self.past[-1, :2], radius_m)
 
     def crashed(self, stop_outside_m: float) -> bool:
         """Whether the ego box now touches a logged agent or lies ``stop_outside_m`` off the map:

@@ -31,7 +31,7 @@ def stop_candidates(scene: Scene, steps: int, decels_mps2: tuple[float, ...] = S
                     limits: BicycleLimits = DEFAULT_LIMITS, follow: bool = False) -> np.ndarray:
     """Trajectories (1 + len(decels), T, 4) in the map frame: stop behind the first agent ahead on
     the route (or, with none, at the end of the longest braking), then stop at each deceleration.
-    ``follow`` puts first one more that stops for nothing: IDM along the route behind the agents in
+    ``follow`` puts first one more (2 + len(decels) in all) that stops for nothing: IDM along the route behind the agents in
     its lane at the route's desired speed (pdm's centre proposal), a candidate that keeps moving on
     the road where the motion candidates leave it."""
     horizon_s = steps * scene.dt_s
