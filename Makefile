@@ -54,13 +54,13 @@ scenarios: $(STAMP)
 
 train: $(TRAIN_RUNS)
 
-# A run is finished when its `finished` stamp is there: best.pt appears at the first validation, and
-# an interrupted run goes on from its last.pt.
+# A run is finished when its `finished` stamp is there (conplan train writes it after the last epoch:
+# best.pt appears at the first validation), and an interrupted run goes on from its last.pt.
 $(TRAIN_DIR)/%/finished: | scenarios
 	run=$*; dir=$(TRAIN_DIR)/$*; resume=; if [ -f $$dir/last.pt ]; then resume="--resume $$dir/last.pt"; fi; \
 	$(BIN)/conplan train --variant $${run%-s*} --seed $${run##*-s} --data ind,trafficjams \
 	  --epochs $(TRAIN_EPOCHS) --threads 1 --samples-cache $(SAMPLES_DIR) --out $$dir --quiet \
-	  $(CLOSED_LOOP_FLAGS) $(TRAIN_FLAGS) $$resume && touch $@
+	  $(CLOSED_LOOP_FLAGS) $(TRAIN_FLAGS) $$resume
 
 # docs/results.md: every run of $(TRAIN_DIR) (the shipped checkpoints when empty), the rule-based
 # planners, ablations with the runs of make train-long and make train-dropout.

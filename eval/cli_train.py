@@ -142,8 +142,8 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
 
 RUN_FILES = ("best.pt", "best_open_loop.pt", "last.pt", "epoch-*.pt", "onpolicy-e*.npz", "metrics.csv", "tensorboard",
              "samples", "finished", ".*.partial")
-"""What `train` writes into its run directory (planner.train; `finished` is make train's stamp); it
-refuses one that holds anything else."""
+"""What `train` writes into its run directory (planner.train; `finished` once it is done); it refuses
+one that holds anything else."""
 
 
 def register(sub) -> None:

@@ -11,7 +11,10 @@ Each figure is one failure that issue 10 found in checkpoints whose open-loop lo
   chosen plan's heading error and lateral offset from the logged path after 3 s; and the same
   errors where the planner drives from there for 3 s, replanning every step and moving along the
   first step of each plan as the bridge moves it (a plan that ends on the lane but puts off its
-  turn keeps the error in closed loop: the off-road drifts on NGSIM I-80, issue 10);
+  turn keeps the error in closed loop: the off-road drifts on NGSIM I-80, issue 10). Beside them
+  the floor, the same errors with no perturbation (on recorded traffic the humans hold their own
+  line in the lane, which a planner keeping to the lane centre does not copy), and the residual,
+  the perturbed plan's (or drive's) errors from the unperturbed one: what the perturbation leaves;
 - departure: at standstill where the log departs, the share of chosen plans that move 1 m;
 - reward top: the share of scenes where argmax r is the candidate nearest the log (min ADE);
 - endpoint gap: how far the motion candidates end from targets the vehicle can reach in the horizon;
@@ -83,6 +86,13 @@ def _path_errors(traj_end: np.ndarray, path: np.ndarray) -> tuple[float, float]:
     return abs(math.degrees(float(wrap_angle(traj_end[2] - h)))), lateral
 
 
+def _add_errors(acc: dict[str, list[float]], key: str, end: np.ndarray, path: np.ndarray) -> None:
+    """Append the heading error and lateral offset of ``end`` from ``path`` under ``key``."""
+    heading, lateral = _path_errors(end, path)
+    acc[f"{key}_heading"].append(heading)
+    acc[f"{key}_offset"].append(lateral)
+
+
 def _reachable(target_x: np.ndarray, speed_mps: float, horizon_s: float, limits) -> np.ndarray:
     """Whether targets at ``target_x`` m ahead (ego frame) are within the distances the bicycle can
     cover in the horizon: between its full brake and its full acceleration (speed cap included)."""
@@ -94,11 +104,13 @@ def _reachable(target_x: np.ndarray, speed_mps: float, horizon_s: float, limits)
 
 
 def _drive(planner, ls, ego_history: np.ndarray, scenario, recording) -> np.ndarray:
-    """The ego's state after it drives the logged step's horizon from ``ego_history`` (H, 4): each
-    step a plan on the logged agents with the ego's own past, and a move to its first state."""
+    """The ego's states (horizon, 4) as it drives the logged step's horizon from ``ego_history``
+    (H, 4): each step a plan on the logged agents with the ego's own past, and a move to its first
+    state."""
     from planner.scene import build_scene, history_from_tracks
 
     past = np.array(ego_history, dtype=float, copy=True)
+    driven = []
     for k in range(ls.horizon_steps):
         logged = history_from_tracks(ls.tracks, ls.step + k, len(past))
         states = logged.states.copy()
@@ -109,7 +121,8 @@ def _drive(planner, ls, ego_history: np.ndarray, scenario, recording) -> np.ndar
         plan = planner.plan(build_scene(history, time_s=ls.time_s + k * ls.tracks.dt_s, scenario=scenario,
                                         roadmap=recording.roadmap))
         past = np.concatenate([past[1:], plan.trajectory[:1]])
-    return past[-1]
+        driven.append(past[-1])
+    return np.array(driven)
 
 
 def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
@@ -125,8 +138,9 @@ def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
 
     cfg = replace(data_config, recovery=replace(data_config.recovery, fraction=0.0))
     acc: dict[str, list[float]] = {k: [] for k in (
-        "first_yaw", "first_accel", "plan_change", "expert_change", "rec_heading", "rec_offset", "departs",
-        "reward_top", "gap", "c", "violating", "loop_heading", "loop_offset")}
+        "first_yaw", "first_accel", "plan_change", "expert_change", "departs", "reward_top", "gap", "c",
+        "violating", *(f"{w}_{e}" for w in ("rec", "loop", "rec_floor", "loop_floor", "rec_resid", "loop_resid")
+                       for e in ("heading", "offset")))}
     limits = planner.model.config.limits
     horizon_s = cfg.vectorize.horizon_s
     for rec, sc in pairs:
@@ -167,18 +181,21 @@ def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
                 acc["plan_change"].append(_yaw_rate_change(chosen, now, DT_S))
                 acc["expert_change"].append(_yaw_rate_change(future, now, DT_S))
                 if now[3] >= RECOVERY_MIN_SPEED_MPS:
+                    plan0 = planner.plan(scene).trajectory
+                    drive0 = _drive(planner, ls, ls.history.states[e], sc, rec)
+                    _add_errors(acc, "rec_floor", plan0[-1], future)
+                    _add_errors(acc, "loop_floor", drive0[-1], future)
                     for offset, rotation in ((0.0, RECOVERY_ROTATION_RAD), (0.0, -RECOVERY_ROTATION_RAD),
                                              (RECOVERY_OFFSET_M, 0.0), (-RECOVERY_OFFSET_M, 0.0)):
                         states = ls.history.states.copy()
                         states[e] = perturb_history(states[e], offset, rotation)
                         bent = StateHistory(ls.history.ids, ls.history.kinds, states, ls.history.sizes, ls.history.valid)
                         plan = planner.plan(build_scene(bent, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap))
-                        heading, lateral = _path_errors(plan.trajectory[-1], future)
-                        acc["rec_heading"].append(heading)
-                        acc["rec_offset"].append(lateral)
-                        heading, lateral = _path_errors(_drive(planner, ls, states[e], sc, rec), future)
-                        acc["loop_heading"].append(heading)
-                        acc["loop_offset"].append(lateral)
+                        _add_errors(acc, "rec", plan.trajectory[-1], future)
+                        _add_errors(acc, "rec_resid", plan.trajectory[-1], plan0)
+                        drive = _drive(planner, ls, states[e], sc, rec)
+                        _add_errors(acc, "loop", drive[-1], future)
+                        _add_errors(acc, "loop_resid", drive[-1], drive0)
             moved_log = np.linalg.norm(future[-1, :2] - now[:2])
             if now[3] < 0.5 and moved_log >= DEPARTURE_MOVE_M:
                 acc["departs"].append(float(np.linalg.norm(chosen[-1, :2] - now[:2]) >= DEPARTURE_MOVE_M))
@@ -200,6 +217,13 @@ def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
         "recovery_offset_m": mean("rec_offset"),
         "closed_loop_recovery_heading_deg": mean("loop_heading"),
         "closed_loop_recovery_offset_m": mean("loop_offset"),
+        "recovery_floor_heading_deg": mean("rec_floor_heading"),
+        "recovery_floor_offset_m": mean("rec_floor_offset"),
+        "recovery_residual_heading_deg": mean("rec_resid_heading"),
+        "recovery_residual_offset_m": mean("rec_resid_offset"),
+        "closed_loop_recovery_floor_offset_m": mean("loop_floor_offset"),
+        "closed_loop_recovery_residual_heading_deg": mean("loop_resid_heading"),
+        "closed_loop_recovery_residual_offset_m": mean("loop_resid_offset"),
         "departure_scenes": float(len(acc["departs"])),
         "departure_rate": mean("departs"),
         "reward_top_is_nearest": mean("reward_top"),
@@ -293,6 +317,10 @@ def verdicts(figures: dict[str, float], bounds: Bounds = Bounds()) -> dict[str, 
         f"recovery heading <= {bounds.recovery_heading_deg} deg":
             figures["recovery_heading_deg"] <= bounds.recovery_heading_deg,
         f"recovery offset <= {bounds.recovery_offset_m} m": figures["recovery_offset_m"] <= bounds.recovery_offset_m,
+        f"recovery residual heading <= {bounds.recovery_heading_deg} deg":
+            figures["recovery_residual_heading_deg"] <= bounds.recovery_heading_deg,
+        f"recovery residual offset <= {bounds.recovery_offset_m} m":
+            figures["recovery_residual_offset_m"] <= bounds.recovery_offset_m,
         f"departure >= {bounds.departure_rate:.0%}": figures["departure_rate"] >= bounds.departure_rate,
         f"endpoint gap <= {bounds.endpoint_gap_m} m": figures["endpoint_gap_m"] <= bounds.endpoint_gap_m,
         "stops before the stopped car": figures["stopped_car_stops"] == 1.0,

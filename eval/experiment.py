@@ -14,6 +14,7 @@ from __future__ import annotations
 import platform
 import random
 import re
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -36,6 +37,7 @@ from eval.figures import metric_bars, png_bytes, traffic_scatter
 from eval.goals import family_goals, goals_markdown
 from eval.store import atomic_write_bytes
 from planner.checkpoint import SHIPPED_DIR, shipped_checkpoints
+from planner.train import FINISHED_STAMP
 from planner.variants import VARIANTS, uses_constraint
 from sumo_scenarios.errors import DataError
 
@@ -66,13 +68,20 @@ class ExperimentConfig:
 
 
 def find_checkpoints_in(runs_dir: str | Path) -> dict[str, Path]:
-    """``<variant>-s<seed>`` -> ``runs_dir/<variant>-s<seed>/best.pt``, for every finished run."""
+    """``<variant>-s<seed>`` -> ``runs_dir/<variant>-s<seed>/best.pt``, for every finished run (its
+    ``finished`` stamp there: a run still training has a best.pt too); the unfinished ones are named
+    on stderr."""
     runs = Path(runs_dir)
-    found = {}
+    found, unfinished = {}, []
     for path in sorted(runs.glob("*/best.pt")) if runs.is_dir() else []:
         m = RUN_NAME.match(path.parent.name)
         if m and m["variant"] in VARIANTS:
-            found[path.parent.name] = path
+            if (path.parent / FINISHED_STAMP).is_file():
+                found[path.parent.name] = path
+            else:
+                unfinished.append(path.parent.name)
+    if unfinished:
+        print(f"conplan: {runs_dir}: left out, not finished training: {', '.join(unfinished)}", file=sys.stderr)
     return found
 
 

@@ -45,6 +45,8 @@ VIOLATION_PENALTY_M = 5.0
 TARGET_HIT_M = 2.0
 """A target within 2 m of the ground-truth endpoint is a hit (Argoverse's miss threshold)."""
 VALIDATION_BATCH = 64
+FINISHED_STAMP = "finished"
+"""The file a run directory holds once its training is done (make train's target, the experiment's test)."""
 
 
 @dataclass(frozen=True)
@@ -344,11 +346,13 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
     drives, and ``best.pt`` is the best by closed-loop score: open-loop losses did not tell which
     checkpoints drive (issue 10); each epoch that drove is also kept as ``epoch-NN.pt`` (1-based),
     so that another selection rule can be applied without training again. Without it, ``best.pt``
-    is the open-loop best."""
+    is the open-loop best. ``finished`` (FINISHED_STAMP) is written once every epoch is done: a
+    partial run has a best.pt too, and a resumed run removes the stamp until it is done again."""
     from tqdm import tqdm
 
     out_dir = Path(config.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / FINISHED_STAMP).unlink(missing_ok=True)
     previous_threads = torch.get_num_threads()
     previous_deterministic = torch.are_deterministic_algorithms_enabled()
     torch.set_num_threads(config.threads)
@@ -448,6 +452,7 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
                     save_checkpoint(best_path, state)
                     save_checkpoint(out_dir / "last.pt", state)
             logs.write(epoch, row)
+        (out_dir / FINISHED_STAMP).write_text(f"epochs {config.epochs}\n")
         return best_path
     finally:
         if logs is not None:

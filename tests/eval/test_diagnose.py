@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -41,6 +42,7 @@ def test_the_stopped_car_figure_tells_a_plan_that_stops_from_one_that_drives_thr
 
 def test_verdicts_and_table_name_each_bound():
     good = {"first_yaw_rate_bias_radps": -0.01, "recovery_heading_deg": 1.5, "recovery_offset_m": 0.2,
+            "recovery_residual_heading_deg": 1.0, "recovery_residual_offset_m": 0.1,
             "departure_rate": 0.9, "endpoint_gap_m": 0.8, "stopped_car_stops": 1.0}
     bad = {**good, "recovery_offset_m": 0.4, "stopped_car_stops": 0.5}
     assert all(verdicts(good).values())
@@ -62,9 +64,12 @@ def test_every_logged_figure_is_measured_on_the_tiny_recording(tmp_path, tiny_re
     torch.manual_seed(0)
     path = save_checkpoint(tmp_path / "c.pt", planner_payload(ConstraintPlanner(ModelConfig()), "collision", DataConfig()))
     planner = LearnedPlanner(path)
-    figures = logged_figures(planner, [(tiny_recording, sc) for sc in tiny_recording.scenarios[:3]], planner.data_config)
+    sparse = replace(planner.data_config, sample_every_s=2.0)  # a few scenes: each fast one drives 5 x 3 s
+    figures = logged_figures(planner, [(tiny_recording, sc) for sc in tiny_recording.scenarios[:3]], sparse)
     assert figures["straight_scenes"] > 0
     assert figures["recovery_plans"] <= 4 * figures["straight_scenes"]  # four perturbations of the fast ones
+    for key in ("recovery_floor_offset_m", "recovery_residual_offset_m", "closed_loop_recovery_residual_offset_m"):
+        assert figures[key] >= 0.0, key
     assert 0.0 <= figures["reward_top_is_nearest"] <= 1.0 and figures["endpoint_gap_m"] >= 0.0
     assert 0.0 <= figures["constraint_auroc_logged"] <= 1.0
 
@@ -107,8 +112,9 @@ def test_driving_from_a_perturbed_start_moves_along_the_first_step_of_each_plan(
             return Plan.single(np.stack([x + d * np.cos(h), y + d * np.sin(h), np.full(30, h), np.full(30, v)], axis=1))
 
     start = perturb_history(ls.history.states[ls.ego], 0.0, math.radians(10.0))
-    end = _drive(Hold(), ls, start, sc, tiny_recording)
-    assert len(seen) == ls.horizon_steps
+    driven = _drive(Hold(), ls, start, sc, tiny_recording)
+    end = driven[-1]
+    assert len(seen) == ls.horizon_steps == len(driven)
     np.testing.assert_allclose(seen[0], start[-1])
     x, y, h, v = start[-1]
     # Each plan is driven for one step and the next plan starts there: 3 s along the 10-degree heading.

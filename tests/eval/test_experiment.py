@@ -11,9 +11,11 @@ from tests.eval.handmade import row
 
 
 def test_runs_are_found_by_variant_and_seed(tmp_path):
-    for name in ("baseline-s0", "collision+offroad-s3", "notavariant-s0", "collision-s1"):
+    for name in ("baseline-s0", "collision+offroad-s3", "notavariant-s0", "collision-s1", "collision-s4"):
         (tmp_path / name).mkdir()
         (tmp_path / name / "best.pt").write_bytes(b"x")
+        if name != "collision-s4":  # still training: a best.pt but no stamp
+            (tmp_path / name / "finished").write_text("epochs 8\n")
     (tmp_path / "collision-s2").mkdir()  # no best.pt yet
     found = find_checkpoints(tmp_path)
     assert sorted(found) == ["baseline-s0", "collision+offroad-s3", "collision-s1"]

@@ -51,12 +51,14 @@ def test_resumed_training_repeats_an_uninterrupted_run(tmp_path, tiny_recording)
 
     whole = load_checkpoint(train(cfg("whole", 2), pairs).parent / "last.pt")
     train(cfg("part", 1), pairs)
+    assert (tmp_path / "part" / "finished").read_text() == "epochs 1\n"
     resumed = load_checkpoint(train(cfg("part", 2, resume=str(tmp_path / "part" / "last.pt")), pairs).parent / "last.pt")
     assert resumed["epoch"] == 1
     for k, v in whole["model_state"].items():
         assert torch.equal(v, resumed["model_state"][k]), k
     rows = list(csv.DictReader(open(tmp_path / "part" / "metrics.csv")))
     assert [r["epoch"] for r in rows] == ["0", "1"]
+    assert (tmp_path / "part" / "finished").read_text() == "epochs 2\n"
 
 
 @pytest.mark.sumo
