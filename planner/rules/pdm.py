@@ -34,7 +34,7 @@ from planner.kinematics import BicycleLimits
 from planner.plan import Plan, selection_probabilities
 from planner.rules.constant_velocity import constant_velocity_states
 from planner.rules.idm import RULE_LIMITS, follow_paths, scene_obstacles, window_around
-from planner.rules.rollout_kernel import circle_pairs
+from planner.rules.rollout_kernel import circle_pairs, comfort_flags
 from planner.rules.signal_stop import stop_array
 from planner.scene import HORIZON_S, Scene
 from sumo_scenarios.geometry import boxes_offroad, boxes_overlap
@@ -139,15 +139,12 @@ def score_proposals(
 
     # The plan itself (j = 0) and, for the time to collision, the ego projected at constant
     # velocity k steps ahead from every step against the agents k steps later (j = 1, 2, ...).
-    egos, windows = [states], [agent_boxes[:steps]]
-    for k in ttc_steps:
-        ahead = states.copy()
-        dist = states[..., 3] * k * dt_s
-        ahead[..., 0] += dist * np.cos(states[..., 2])
-        ahead[..., 1] += dist * np.sin(states[..., 2])
-        egos.append(ahead)
-        windows.append(agent_boxes[k:k + steps])
-    contacts = _at_fault_contacts(np.stack(egos), ego_size, np.stack(windows))  # (J, N, T, A)
+    egos = np.repeat(states[None], 1 + len(ttc_steps), axis=0)
+    dist = states[..., 3] * np.array(ttc_steps, dtype=float)[:, None, None] * dt_s
+    egos[1:, ..., 0] += dist * np.cos(states[..., 2])
+    egos[1:, ..., 1] += dist * np.sin(states[..., 2])
+    windows = np.stack([agent_boxes[k:k + steps] for k in (0, *ttc_steps)])
+    contacts = _at_fault_contacts(egos, ego_size, windows)  # (J, N, T, A)
     collides = contacts[0].any(axis=-1)  # (N, T)
     ego_boxes = np.concatenate([states[..., :3], np.broadcast_to(ego_size, (n, steps, 2))], axis=-1)
     offroad = boxes_offroad(drivable_area, ego_boxes, PDM_OFFROAD_TOLERANCE_M)
@@ -156,17 +153,9 @@ def score_proposals(
     first_violation = np.where(violation.any(axis=1), np.argmax(violation, axis=1), steps)
     ttc_hit = contacts[1:].any(axis=(0, 2, 3))
 
-    speed = np.concatenate([np.broadcast_to(state0[3], (n, 1)), states[..., 3]], axis=1)
-    heading = np.concatenate([np.broadcast_to(state0[2], (n, 1)), states[..., 2]], axis=1)
-    accel = np.diff(speed, axis=1) / dt_s
-    jerk = np.diff(accel, axis=1) / dt_s
-    yaw_rate = np.diff(heading, axis=1) / dt_s
-    comfort = (
-        (accel <= COMFORT_MAX_ACCEL_MPS2).all(1) & (accel >= -COMFORT_MAX_DECEL_MPS2).all(1)
-        & (np.abs(jerk) <= COMFORT_MAX_JERK_MPS3).all(1)
-        & (np.abs(yaw_rate) <= COMFORT_MAX_YAW_RATE_RADPS).all(1)
-        & (np.abs(speed[:, 1:] * yaw_rate) <= COMFORT_MAX_LAT_ACCEL_MPS2).all(1)
-    ).astype(float)
+    comfort = comfort_flags(np.ascontiguousarray(states, dtype=float), float(state0[3]), float(state0[2]), dt_s,
+                            COMFORT_MAX_ACCEL_MPS2, COMFORT_MAX_DECEL_MPS2, COMFORT_MAX_JERK_MPS3,
+                            COMFORT_MAX_YAW_RATE_RADPS, COMFORT_MAX_LAT_ACCEL_MPS2)
 
     gained = np.maximum(np.asarray(progress_m, dtype=float), 0.0)
     pool = gained[multiplicative > 0] if (multiplicative > 0).any() else gained

@@ -5,7 +5,9 @@ the car), so numpy can only vectorise within a step, and with a handful of propo
 overhead (about 70 array operations per step) was the whole cost of a plan: 3-10 ms. Compiled, the
 same formulas, in the same order, cost microseconds. What each line computes is documented in
 ``planner.rules.idm`` (controllers) and ``planner.kinematics`` (the bicycle step); this module only
-spells them out per proposal. Compiled once and cached on disk (``cache=True``).
+spells them out per proposal. pdm's scoring loops live here too (the circle broad phase of its
+collision test, its comfort test): on 15 proposals of 30 steps numpy's per-call overhead was most of
+their cost. Compiled once and cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
@@ -162,4 +164,26 @@ def circle_pairs(ego, agent_boxes, ego_diag):
                             if pass_ == 1:
                                 out[0, count], out[1, count], out[2, count], out[3, count] = j, n, t, a
                             count += 1
+    return out
+
+
+@njit(cache=True)
+def comfort_flags(states, speed0, heading0, dt_s, max_accel, max_decel, max_jerk, max_yaw_rate, max_lat_accel):
+    """Whether each proposal (N, T, 4) from speed ``speed0`` and heading ``heading0`` keeps its
+    accelerations, jerk, yaw rate and lateral acceleration within the bounds at every step
+    (``pdm.score_proposals``' comfort term: the same differences, divided by ``dt_s``, in the same order)."""
+    n, steps = states.shape[0], states.shape[1]
+    out = np.empty(n)
+    for p in range(n):
+        ok = True
+        speed, heading, accel = speed0, heading0, 0.0
+        for t in range(steps):
+            v, h = states[p, t, 3], states[p, t, 2]
+            a = (v - speed) / dt_s
+            w = (h - heading) / dt_s
+            ok &= a <= max_accel and a >= -max_decel and abs(w) <= max_yaw_rate and abs(v * w) <= max_lat_accel
+            if t > 0:
+                ok &= abs((a - accel) / dt_s) <= max_jerk
+            speed, heading, accel = v, h, a
+        out[p] = 1.0 if ok else 0.0
     return out

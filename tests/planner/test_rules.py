@@ -317,3 +317,20 @@ def test_plan_contract_for_pdm_probabilities_is_informative_only():
     cands = np.zeros((2, 3, 4))
     plan = Plan(cands, np.array([0.2, 0.9]), np.array([1.0, 1.0]), np.array([0.3, 0.7]), 0)
     assert plan.chosen == 0
+
+
+def test_pdm_comfort_fails_a_proposal_on_any_one_of_its_bounds():
+    from planner.rules import pdm
+    from planner.rules.rollout_kernel import comfort_flags
+
+    t = 0.1 * np.arange(1, 31)
+    def proposal(speed, heading):
+        return np.stack([10.0 * t, np.zeros(30), heading, speed], axis=1)
+    steady = proposal(np.full(30, 10.0), np.zeros(30))
+    braking = proposal(10.0 - 5.0 * t, np.zeros(30))  # 5 m/s^2, over the 4.05 bound
+    jerky = proposal(np.where(t < 1.5, 10.0, 10.0 + 0.2 * (t - 1.4) / 0.1), np.zeros(30))  # 0 -> 2 m/s^2 in a step
+    turning = proposal(np.full(30, 10.0), 1.0 * t)  # 1 rad/s, over the 0.95 bound
+    got = comfort_flags(np.stack([steady, braking, jerky, turning]), 10.0, 0.0, 0.1,
+                        pdm.COMFORT_MAX_ACCEL_MPS2, pdm.COMFORT_MAX_DECEL_MPS2, pdm.COMFORT_MAX_JERK_MPS3,
+                        pdm.COMFORT_MAX_YAW_RATE_RADPS, pdm.COMFORT_MAX_LAT_ACCEL_MPS2)
+    assert got.tolist() == [1.0, 0.0, 0.0, 0.0]
