@@ -67,8 +67,9 @@ $(TRAIN_DIR)/%/finished: | scenarios
 results: $(STAMP)
 	$(BIN)/conplan experiment --runs $(TRAIN_DIR) --workers 2
 
+# Twice the main runs' epochs: does the closed-loop validation score still rise after TRAIN_EPOCHS?
 train-long:
-	$(MAKE) train SEEDS=0 TRAIN_EPOCHS=6 TRAIN_DIR=runs/train-long VARIANTS="baseline collision+offroad+stuck"
+	$(MAKE) train SEEDS=0 TRAIN_EPOCHS=$$(( 2 * $(TRAIN_EPOCHS) )) TRAIN_DIR=runs/train-long VARIANTS="baseline collision+offroad+stuck"
 
 train-dropout:
 	$(MAKE) train SEEDS=0 TRAIN_DIR=runs/train-dropout VARIANTS="baseline collision+offroad+stuck" \
