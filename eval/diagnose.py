@@ -335,7 +335,8 @@ def diagnosis_table(results: dict[str, dict[str, float]]) -> str:
     for k in keys:
         lines.append(f"| {k} | " + " | ".join(f"{results[n][k]:.3f}" for n in names) + " |")
     for verdict in verdicts(next(iter(results.values()))):
-        lines.append(f"| {verdict} | " + " | ".join("yes" if verdicts(results[n])[verdict] else "**no**"
+        label = verdict.replace("|", "\\|")  # |bias| must not split the Markdown row
+        lines.append(f"| {label} | " + " | ".join("yes" if verdicts(results[n])[verdict] else "**no**"
                                                    for n in names) + " |")
     return "\n".join(lines)
 

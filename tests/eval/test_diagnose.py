@@ -49,6 +49,7 @@ def test_verdicts_and_table_name_each_bound():
     assert [k for k, ok in verdicts(bad).items() if not ok] == ["recovery offset <= 0.3 m", "stops before the stopped car"]
     table = diagnosis_table({"a": good, "b": bad}).splitlines()
     assert table[0] == "| figure | a | b |" and "| recovery offset <= 0.3 m | yes | **no** |" in table
+    assert "| \\|first yaw-rate bias\\| <= 0.02 rad/s | yes | yes |" in table  # escaped: one cell, not three
 
 
 @pytest.mark.sumo
