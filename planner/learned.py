@@ -57,12 +57,10 @@ class LearnedPlanner:
         self.checkpoint_hash = file_hash(checkpoint)
         self.variant = str(ck["variant"])
         self.data_config = DataConfig.from_dict(ck["data_config"])
-        if not branch_targets:
-            vectorize_config = replace(self.data_config.vectorize, branch_length_m=0.0)
-            self.data_config = replace(self.data_config, vectorize=vectorize_config)
+        inference = {} if branch_targets else {"branch_length_m": 0.0}
         if follow_candidate is not None:
-            vectorize_config = replace(self.data_config.vectorize, follow_candidate=bool(follow_candidate))
-            self.data_config = replace(self.data_config, vectorize=vectorize_config)
+            inference["follow_candidate"] = bool(follow_candidate)
+        self.data_config = replace(self.data_config, vectorize=replace(self.data_config.vectorize, **inference))
         self.device = torch.device(device)
         config = ModelConfig.from_dict(ck["model_config"])
         if num_targets is not None:
