@@ -29,8 +29,8 @@ from bridge.session import CAR_FOLLOW_MODEL, STEP_S, SumoOptions, SumoSession
 from bridge.signals import Signals, stop_line_s
 from bridge.traffic import (
     PARKED_SPEED_MPS,
-    desired_speed_mps,
-    nearest_edge,
+    desired_speeds_mps,
+    nearest_edges,
     placement,
     route_from_lanes,
     traffic_mode,
@@ -189,6 +189,8 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
     seen = np.zeros(n, dtype=bool)
     candidate = np.zeros(n, dtype=bool)  # vehicles SUMO's drivers are to take over
     desired = np.zeros(n)
+    log_desired = desired_speeds_mps(recording, ids, dt)
+    is_ego = np.arange(n) == ego
     routes = {ego: route_from_lanes(roadmap, scenario.route_lanes)}
     expert_states = _expert_states(tracks, ego)
     expert_xy = expert_states[history_steps: end_step + 1, :2]
@@ -222,15 +224,18 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
             ego_state = tracks.states[ego, k] if plan is None else plan.trajectory[min(k - plan_step - 1, plan.trajectory.shape[0] - 1)]
             present = log_valid.copy()
             present[ego] = True  # the planner drives the ego past the end of its log
-            for a in np.flatnonzero(present & ~in_sumo & ~gone):
-                if not seen[a]:
-                    desired[a] = desired_speed_mps(recording, ids[a], dt)
-                    if a != ego and mode.drives(tracks.kinds[a]):
-                        routes[a] = vehicle_route(recording, ids[a], dt)
-                        candidate[a] = bool(routes[a].edges) and desired[a] >= PARKED_SPEED_MPS
-                seen[a] = True
-                state = ego_state if a == ego else tracks.states[a, k]
-                edges = routes[a].edges if a in routes and routes[a].edges else (nearest_edge(roadmap, tracks.kinds[a], state),)
+            new = np.flatnonzero(present & ~in_sumo & ~gone)
+            for a in new[~seen[new]]:
+                desired[a] = log_desired[a]
+                if a != ego and mode.drives(tracks.kinds[a]):
+                    routes[a] = vehicle_route(recording, ids[a], dt)
+                    candidate[a] = bool(routes[a].edges) and desired[a] >= PARKED_SPEED_MPS
+            seen[new] = True
+            new_states = np.array([ego_state if a == ego else tracks.states[a, k] for a in new]).reshape(-1, 4)
+            unrouted = [i for i, a in enumerate(new) if not (a in routes and routes[a].edges)]
+            placeholders = dict(zip(unrouted, nearest_edges(roadmap, new_states[unrouted, :2]), strict=True))
+            for i, (a, state) in enumerate(zip(new, new_states, strict=True)):
+                edges = (placeholders[i],) if i in placeholders else routes[a].edges
                 actors.add(ids[a], tracks.kinds[a], *tracks.sizes[a], state[3], list(edges), max(desired[a], state[3]),
                            ego=a == ego, read_back=bool(candidate[a]))
                 in_sumo[a] = True
@@ -241,8 +246,8 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
                 actors.remove(ids[a])
                 in_sumo[a] = False
             ghosts = in_sumo & ~released
-            routed = np.flatnonzero(ghosts & (candidate | (np.arange(n) == ego)))
-            replayed = np.flatnonzero(ghosts & ~candidate & (np.arange(n) != ego))
+            routed = np.flatnonzero(ghosts & (candidate | is_ego))
+            replayed = np.flatnonzero(ghosts & ~candidate & ~is_ego)
             routed_states = np.stack([ego_state if a == ego else tracks.states[a, k] for a in routed]) if len(routed) else np.zeros((0, 4))
             where = [placement(routes[a], s, tracks.sizes[a, 0]) for a, s in zip(routed, routed_states, strict=True)]
             actors.move([ids[a] for a in (*replayed, *routed)], np.concatenate([tracks.states[replayed, k], routed_states]),
@@ -295,7 +300,7 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
                 plan_steps.append(k)
         sumo_version = session.version
     states, valid = states[:, : last + 1], valid[:, : last + 1]
-    others = np.arange(n) != ego
+    others = ~is_ego
     trace = EpisodeTrace(
         dt_s=dt,
         ego_states=states[ego],

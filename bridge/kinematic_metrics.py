@@ -17,6 +17,7 @@ trusted: the speed is the distance moved over the step).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -133,6 +134,24 @@ def _max_abs(values: np.ndarray) -> float:
     return float(np.abs(values).max()) if values.size else 0.0
 
 
+@functools.cache
+def _savgol_slopes(window: int, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Savitzky-Golay slope weights of a window (per step): the reversed kernel of the centre points
+    and the rows of the first and last ``window // 2`` points; made once per window and order."""
+    half = window // 2
+    offsets = np.arange(-half, half + 1, dtype=float)
+    fit = np.linalg.pinv(np.vander(offsets, order + 1, increasing=True))  # (order+1, W): coefficients of y
+    powers = np.arange(1, order + 1)
+
+    def slope_rows(at: np.ndarray) -> np.ndarray:  # d/dt of the polynomial at offsets ``at``, per y
+        return (powers * at[:, None] ** (powers - 1)) @ fit[1:]
+
+    weights = (slope_rows(np.zeros(1))[0][::-1].copy(), slope_rows(offsets[:half]), slope_rows(offsets[half + 1:]))
+    for w in weights:
+        w.flags.writeable = False
+    return weights
+
+
 def savgol_derivative(values: np.ndarray, dt_s: float, window: int = SMOOTHING_WINDOW,
                       order: int = SMOOTHING_ORDER) -> np.ndarray:
     """The first derivative of ``values`` (S,) by a Savitzky-Golay filter: at each point the slope of
@@ -143,17 +162,11 @@ def savgol_derivative(values: np.ndarray, dt_s: float, window: int = SMOOTHING_W
     if window <= order:
         return np.gradient(values, dt_s) if n > 1 else np.zeros(n)
     half = window // 2
-    offsets = np.arange(-half, half + 1, dtype=float)
-    fit = np.linalg.pinv(np.vander(offsets, order + 1, increasing=True))  # (order+1, W): coefficients of y
-
-    def slope_rows(at: np.ndarray) -> np.ndarray:  # d/dt of the polynomial at offsets ``at``, per y
-        powers = np.arange(1, order + 1)
-        return (powers * at[:, None] ** (powers - 1)) @ fit[1:]
-
+    centre, head, tail = _savgol_slopes(window, order)
     out = np.empty(n)
-    out[half: n - half] = np.convolve(values, slope_rows(np.zeros(1))[0][::-1], mode="valid")
-    out[:half] = slope_rows(offsets[:half]) @ values[:window]
-    out[n - half:] = slope_rows(offsets[half + 1:]) @ values[n - window:]
+    out[half: n - half] = np.convolve(values, centre, mode="valid")
+    out[:half] = head @ values[:window]
+    out[n - half:] = tail @ values[n - window:]
     return out / dt_s
 
 

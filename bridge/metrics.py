@@ -176,17 +176,22 @@ RISK_CHUNK_ELEMENTS = 2_000_000
 """Candidate-box comparisons per vectorised batch: bounds the memory of risk_factor."""
 
 
-def _near_pairs(trace: EpisodeTrace, cand: np.ndarray, future_xy: np.ndarray):
+def _near_pairs(trace: EpisodeTrace, plan_lo: np.ndarray, plan_hi: np.ndarray, fx: np.ndarray, fy: np.ndarray):
     """(plan, agent) index pairs that could touch: bounding boxes over the horizon, before the boxes.
 
-    ``cand`` (P, N, T, 4) are the plans' candidates; ``future_xy`` (A, P, T, 2) the agents' positions
-    over each plan's horizon, NaN where absent (ignored by fmin/fmax; never present: never near).
+    ``plan_lo``, ``plan_hi`` (P, 2) bound each plan's candidates; ``fx``, ``fy`` (A, P, T) are the
+    agents' positions over each plan's horizon, NaN where absent (ignored by fmin/fmax; never present:
+    never near). x and y are kept apart so that every reduction runs over a contiguous last axis.
     """
-    lo, hi = np.fmin.reduce(future_xy, axis=2), np.fmax.reduce(future_xy, axis=2)  # (A, P, 2)
-    c_lo, c_hi = cand[..., :2].min(axis=(1, 2)), cand[..., :2].max(axis=(1, 2))  # (P, 2)
-    gap = np.maximum(lo - c_hi[None], c_lo[None] - hi).max(axis=-1)  # (A, P) box-to-box distance
-    a_idx, p_idx = np.nonzero(gap <= _pair_reach(trace))
+    gap = np.maximum(_gap(np.fmin.reduce(fx, axis=2), np.fmax.reduce(fx, axis=2), plan_lo[:, 0], plan_hi[:, 0]),
+                     _gap(np.fmin.reduce(fy, axis=2), np.fmax.reduce(fy, axis=2), plan_lo[:, 1], plan_hi[:, 1]))
+    a_idx, p_idx = np.nonzero(gap <= _pair_reach(trace))  # gap (A, P): box-to-box distance
     return p_idx, a_idx
+
+
+def _gap(lo, hi, other_lo, other_hi):
+    """Distance along one axis between intervals [lo, hi] and [other_lo, other_hi] (negative: overlap)."""
+    return np.maximum(lo - other_hi, other_lo - hi)
 
 
 def _pair_reach(trace: EpisodeTrace) -> float:
@@ -209,28 +214,32 @@ def risk_factor(trace: EpisodeTrace) -> float:
     if not by_shape or n_agents == 0:
         return 0.0
     padded = np.concatenate([others, np.full((n_agents, 1, 5), np.nan)], axis=1)  # step S: absent
+    agent_x, agent_y = np.ascontiguousarray(padded[..., 0]), np.ascontiguousarray(padded[..., 1])  # (A, S + 1)
     fractions = []
     for (n, t), plans in by_shape.items():
         ks = np.array([k for k, _ in plans])
         cand = np.stack([c for _, c in plans])  # (P, N, T, 4)
-        boxes = make_boxes(*np.moveaxis(cand[..., :3], -1, 0), *trace.ego_size)  # (P, N, T, 5)
+        cx, cy = np.ascontiguousarray(cand[..., 0]), np.ascontiguousarray(cand[..., 1])  # (P, N, T)
         future_steps = np.minimum(ks[:, None] + 1 + np.arange(t), steps)  # (P, T); S = past the end
-        future_xy = padded[:, future_steps, :2]  # (A, P, T, 2)
-        p_idx, a_idx = _near_pairs(trace, cand, future_xy)
+        fx, fy = agent_x[:, future_steps], agent_y[:, future_steps]  # (A, P, T)
+        flat_x, flat_y = cx.reshape(len(plans), -1), cy.reshape(len(plans), -1)
+        plan_lo = np.stack([flat_x.min(axis=1), flat_y.min(axis=1)], axis=-1)
+        plan_hi = np.stack([flat_x.max(axis=1), flat_y.max(axis=1)], axis=-1)
+        p_idx, a_idx = _near_pairs(trace, plan_lo, plan_hi, fx, fy)
         # Per step of each near pair: the agent against the bounding box of the plan's candidates
         # at that step, so that only (plan, agent, step) triples that could touch build boxes.
-        c_lo, c_hi = cand[..., :2].min(axis=1), cand[..., :2].max(axis=1)  # (P, T, 2)
-        xy = future_xy[a_idx, p_idx]  # (Q, T, 2)
-        step_gap = np.maximum(xy - c_hi[p_idx], c_lo[p_idx] - xy).max(axis=-1)  # (Q, T), NaN: absent
+        step_gap = np.maximum(_gap(fx[a_idx, p_idx], fx[a_idx, p_idx], cx.min(axis=1)[p_idx], cx.max(axis=1)[p_idx]),
+                              _gap(fy[a_idx, p_idx], fy[a_idx, p_idx], cy.min(axis=1)[p_idx], cy.max(axis=1)[p_idx]))
         reach = (np.hypot(*trace.ego_size) + np.hypot(*trace.agent_sizes[a_idx].T)) / 2.0 + CONTACT_TOLERANCE_M
-        q, s = np.nonzero(step_gap <= reach[:, None])
+        q, s = np.nonzero(step_gap <= reach[:, None])  # step_gap (Q, T), NaN: absent
         pp, aa, ss = p_idx[q], a_idx[q], s
         hit = np.zeros((len(plans), n), dtype=bool)
         chunk = max(1, RISK_CHUNK_ELEMENTS // n)
         for lo in range(0, len(pp), chunk):
             p, a, k = pp[lo: lo + chunk], aa[lo: lo + chunk], ss[lo: lo + chunk]
+            boxes = make_boxes(*np.moveaxis(cand[p, :, k, :3], -1, 0), *trace.ego_size)  # (R, N, 5)
             future = padded[a, future_steps[p, k]]  # (R, 5)
-            row, cand_idx = np.nonzero(boxes_overlap(boxes[p, :, k], future[:, None]))
+            row, cand_idx = np.nonzero(boxes_overlap(boxes, future[:, None]))
             hit[p[row], cand_idx] = True
         fractions.extend(hit.mean(axis=1))
     return float(np.mean(fractions))

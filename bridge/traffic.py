@@ -186,11 +186,12 @@ def vehicle_route(recording, agent_id: str, dt_s: float) -> Route:
     return _ROUTES[key]
 
 
-def desired_speed_mps(recording, agent_id: str, dt_s: float) -> float:
-    """A vehicle's own desired speed: the highest speed of its whole logged track."""
+def desired_speeds_mps(recording, agent_ids, dt_s: float) -> np.ndarray:
+    """Each vehicle's own desired speed: the highest speed of its whole logged track (one per id)."""
     tracks = recording.tracks(dt_s)
-    a = tracks.index(agent_id)
-    return float(tracks.states[a, tracks.valid[a], 3].max())
+    top = np.where(tracks.valid, tracks.states[..., 3], -np.inf).max(axis=1)
+    row = {agent_id: a for a, agent_id in enumerate(tracks.ids)}
+    return top[[row[agent_id] for agent_id in agent_ids]]
 
 
 def placement(route: Route, state: np.ndarray, length_m: float) -> str:
@@ -206,10 +207,16 @@ def placement(route: Route, state: np.ndarray, length_m: float) -> str:
     return "off"
 
 
-def nearest_edge(roadmap, kind: str, xy: np.ndarray) -> str:
-    """An edge near ``xy`` for a ghost's placeholder route (any edge when none is near)."""
+def nearest_edges(roadmap, xy: np.ndarray) -> list[str]:
+    """An edge near each point (m, 2) for a ghost's placeholder route: the first normal lane's within
+    5 m, else within 50 m, else any."""
+    edges: list[str | None] = [None] * len(xy)
     for radius in (5.0, 50.0, 1e6):
-        lanes = [lane for lane in roadmap.lanes_near(float(xy[0]), float(xy[1]), radius) if not lane.internal]
-        if lanes:
-            return lanes[0].edge_id
-    raise ValueError(f"{roadmap.net_path}: the net has no drivable lane for a ghost {kind}")
+        todo = [i for i, e in enumerate(edges) if e is None]
+        if not todo:
+            break
+        for i, lanes in zip(todo, roadmap.lanes_near_points(xy[todo], radius), strict=True):
+            edges[i] = next((lane.edge_id for lane in lanes if not lane.internal), None)
+    if None in edges:
+        raise ValueError(f"{roadmap.net_path}: the net has no drivable lane for a ghost")
+    return edges

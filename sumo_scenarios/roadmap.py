@@ -101,8 +101,16 @@ class RoadMap:
 
     def lanes_near(self, x: float, y: float, radius_m: float) -> list[Lane]:
         """Drivable lanes whose centre line comes within ``radius_m`` of (x, y)."""
-        idx = self._lane_tree.query(shapely.Point(x, y), predicate="dwithin", distance=radius_m)
-        return [self.lanes[self._lane_ids[i]] for i in sorted(idx)]
+        return self.lanes_near_points(np.array([[x, y]], dtype=float), radius_m)[0]
+
+    def lanes_near_points(self, xy: np.ndarray, radius_m: float) -> list[list[Lane]]:
+        """``lanes_near`` of each point (m, 2), in one query of the lane tree."""
+        points, idx = self._lane_tree.query(shapely.points(np.asarray(xy, dtype=float)), predicate="dwithin",
+                                            distance=radius_m)
+        out: list[list[Lane]] = [[] for _ in range(len(xy))]
+        for p, i in sorted(zip(points.tolist(), idx.tolist(), strict=True)):
+            out[p].append(self.lanes[self._lane_ids[i]])
+        return out
 
 
 def _load(net_path: Path) -> RoadMap:
