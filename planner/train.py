@@ -248,12 +248,13 @@ def evaluate(model: ConstraintPlanner, ds: PlannerDataset, kinds: LabelKinds, sc
 class _Logs:
     """CSV (always) and TensorBoard (when the ``tensorboard`` package is installed) epoch logs."""
 
-    def __init__(self, out_dir: Path, resume: bool):
+    def __init__(self, out_dir: Path, resume_epoch: int | None):
+        """``resume_epoch``: the epoch a resumed run starts at; the rows of the epochs before it are kept."""
         self.csv_path = out_dir / "metrics.csv"
         self.rows: list[dict] = []
-        if resume and self.csv_path.is_file():
+        if resume_epoch is not None and self.csv_path.is_file():
             with open(self.csv_path, newline="") as f:
-                self.rows = list(csv.DictReader(f))
+                self.rows = [r for r in csv.DictReader(f) if int(r["epoch"]) < resume_epoch]
         elif self.csv_path.exists():
             self.csv_path.unlink()
         try:  # torch's writer needs the optional `tensorboard` package
@@ -379,7 +380,7 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
             opt.load_state_dict(ck["optimizer_state"])
             start_epoch, best_score = int(ck["epoch"]) + 1, float(ck["best_score"])
             best_closed = float(ck.get("best_closed_loop_score", -math.inf))
-        logs = _Logs(out_dir, resume=bool(config.resume))
+        logs = _Logs(out_dir, resume_epoch=start_epoch if config.resume else None)
         best_path, open_path = out_dir / "best.pt", out_dir / "best_open_loop.pt"
         n = len(train_ds)
         weights = torch.from_numpy(sample_weights(train_ds) if config.oversample else np.ones(n))
@@ -436,22 +437,25 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
             state = planner_payload(model, config.variant, config.data, train_config=asdict(config),
                                     data_hash=train_ds.hash, optimizer_state=opt.state_dict(), epoch=epoch,
                                     metrics=row, best_score=best_score, best_closed_loop_score=best_closed)
-            save_checkpoint(out_dir / "last.pt", state)
             if improved:
                 save_checkpoint(open_path, state)
                 if closed_loop is None:
                     save_checkpoint(best_path, state)
             drives = (epoch + 1) % config.closed_loop_every_epochs == 0 or epoch + 1 == config.epochs
             if closed_loop is not None and drives:
-                figures = closed_loop(out_dir / "last.pt")
+                epoch_path = out_dir / f"epoch-{epoch + 1:02d}.pt"
+                save_checkpoint(epoch_path, state)
+                figures = closed_loop(epoch_path)
                 row.update({f"closed_loop_{k}": float(v) for k, v in figures.items()})
-                save_checkpoint(out_dir / f"epoch-{epoch + 1:02d}.pt", {**state, "metrics": row})
+                state = {**state, "metrics": row}
                 if figures["score"] > best_closed:
                     best_closed = float(figures["score"])
-                    state = {**state, "metrics": row, "best_closed_loop_score": best_closed}
+                    state["best_closed_loop_score"] = best_closed
                     save_checkpoint(best_path, state)
-                    save_checkpoint(out_dir / "last.pt", state)
+                save_checkpoint(epoch_path, state)
             logs.write(epoch, row)
+            # Last: a run stopped before this point (in a closed-loop validation, say) redoes the epoch.
+            save_checkpoint(out_dir / "last.pt", state)
         (out_dir / FINISHED_STAMP).write_text(f"epochs {config.epochs}\n")
         return best_path
     finally:

@@ -1,4 +1,5 @@
 import csv
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -31,8 +32,6 @@ def test_samples_are_cached_by_content(tmp_path, tiny_recording):
 
 
 def test_a_field_added_later_leaves_the_cache_key_as_it_was_at_its_default():
-    from dataclasses import replace
-
     from planner.dataset import hashed_config
 
     config = DataConfig()
@@ -134,3 +133,27 @@ def test_the_closed_loop_best_epoch_is_best_pt_beside_the_open_loop_best(tmp_pat
     assert [load_checkpoint(p)["metrics"]["closed_loop_score"] for p in kept] == [0.1, 0.6, 0.3]
     rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
     assert [float(r["closed_loop_score"]) for r in rows] == [0.1, 0.6, 0.3]
+
+
+@pytest.mark.sumo
+def test_a_run_stopped_in_a_closed_loop_validation_resumes_that_epoch_and_drives_it(tmp_path, tiny_recording):
+    pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios[:2]]
+    driven = []
+
+    def validator(checkpoint):
+        driven.append(load_checkpoint(checkpoint)["epoch"])
+        if driven == [0, 1]:
+            raise KeyboardInterrupt  # the run is stopped while epoch 2 drives
+        return {"score": 0.1 * len(driven)}
+
+    config = TrainConfig(out_dir=str(tmp_path / "run"), epochs=3, batch_size=8, progress=False,
+                         closed_loop_every_epochs=1, cache_dir=str(tmp_path / "cache"))
+    with pytest.raises(KeyboardInterrupt):
+        train(config, pairs, closed_loop=validator)
+    assert load_checkpoint(tmp_path / "run" / "last.pt")["epoch"] == 0  # epoch 2 is not done
+    train(replace(config, resume=str(tmp_path / "run" / "last.pt")), pairs, closed_loop=validator)
+    assert driven == [0, 1, 1, 2]  # epoch 2 trained again and drove
+    rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
+    assert [r["epoch"] for r in rows] == ["0", "1", "2"]
+    assert [float(r["closed_loop_score"]) for r in rows] == pytest.approx([0.1, 0.3, 0.4])
+    assert load_checkpoint(tmp_path / "run" / "best.pt")["epoch"] == 2
