@@ -233,7 +233,7 @@ def run_episode(recording: Recording, scenario: Scenario, planner: Planner, conf
             seen[new] = True
             new_states = np.array([ego_state if a == ego else tracks.states[a, k] for a in new]).reshape(-1, 4)
             unrouted = [i for i, a in enumerate(new) if not (a in routes and routes[a].edges)]
-            placeholders = dict(zip(unrouted, nearest_edges(roadmap, new_states[unrouted, :2]), strict=True))
+            placeholders = dict(zip(unrouted, nearest_edges(roadmap, new_states[unrouted, :2]), strict=True)) if unrouted else {}
             for i, (a, state) in enumerate(zip(new, new_states, strict=True)):
                 edges = (placeholders[i],) if i in placeholders else routes[a].edges
                 actors.add(ids[a], tracks.kinds[a], *tracks.sizes[a], state[3], list(edges), max(desired[a], state[3]),

@@ -29,15 +29,7 @@ class ExpertPlanner:
         self._states: np.ndarray | None = None
 
     def reset(self, scenario: Scenario, recording: Recording) -> None:
-        log = recording.log
-        rows = log[log["agent_id"] == scenario.ego_id].sort_values("t")
-        if rows.empty:
-            raise DataError(recording.root / "log.parquet", "agent_id",
-                            f"rows of the ego {scenario.ego_id!r} of scenario {scenario.id!r}", "none")
-        self._times_s = rows["t"].to_numpy(dtype=float)
-        states = rows[["x", "y", "heading", "speed"]].to_numpy(dtype=float)
-        states[:, 2] = np.unwrap(states[:, 2])
-        self._states = states
+        self._times_s, self._states = _logged_track(recording, scenario)
 
     def plan(self, scene: Scene) -> Plan:
         if self._times_s is None:
@@ -49,3 +41,24 @@ class ExpertPlanner:
         traj[past_end, :3] = self._states[-1, :3]
         traj[past_end, 3] = 0.0
         return Plan.single(traj)
+
+
+_TRACKS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _logged_track(recording: Recording, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Times (R,) and states (R, 4) of the ego's log rows, headings unwrapped (read-only; cached per
+    log file version and ego: a batch runs the expert on every scenario of a recording)."""
+    log_path = recording.root / "log.parquet"
+    key = (str(log_path), log_path.stat().st_mtime_ns, scenario.ego_id)
+    if key not in _TRACKS:
+        log = recording.log
+        rows = log[log["agent_id"] == scenario.ego_id].sort_values("t")
+        if rows.empty:
+            raise DataError(log_path, "agent_id", f"rows of the ego {scenario.ego_id!r} of scenario {scenario.id!r}", "none")
+        times = rows["t"].to_numpy(dtype=float)
+        states = rows[["x", "y", "heading", "speed"]].to_numpy(dtype=float)
+        states[:, 2] = np.unwrap(states[:, 2])
+        times.flags.writeable = states.flags.writeable = False
+        _TRACKS[key] = times, states
+    return _TRACKS[key]
