@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install browser demo test test-fast bench lint clean scenarios train train-long train-dropout checkpoints results
+.PHONY: install browser demo test test-fast bench lint clean scenarios train train-long train-dropout train-follow checkpoints results
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -63,7 +63,7 @@ $(TRAIN_DIR)/%/finished: | scenarios
 	  $(CLOSED_LOOP_FLAGS) $(TRAIN_FLAGS) $$resume
 
 # docs/results.md: every run of $(TRAIN_DIR) (the shipped checkpoints when empty), the rule-based
-# planners, ablations with the runs of make train-long and make train-dropout.
+# planners, ablations with the runs of make train-long, train-dropout and train-follow.
 results: $(STAMP)
 	$(BIN)/conplan experiment --runs $(TRAIN_DIR) --workers 2
 
@@ -74,6 +74,11 @@ train-long:
 train-dropout:
 	$(MAKE) train SEEDS=0 TRAIN_DIR=runs/train-dropout VARIANTS="baseline collision+offroad+stuck" \
 	  TRAIN_FLAGS="--ego-history-dropout 0.5"
+
+# The route-following candidate on the menu in training too (issue 10: added at inference only, mixed).
+train-follow:
+	$(MAKE) train SEEDS=0 TRAIN_DIR=runs/train-follow VARIANTS="baseline collision+offroad+stuck" \
+	  TRAIN_FLAGS="--follow-candidate"
 
 checkpoints: $(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s0/finished)
 	for v in $(VARIANTS); do \

@@ -9,13 +9,14 @@ from eval import cli_args
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
-    from eval.experiment import ExperimentConfig, run_experiment
+    from eval.experiment import ABLATION_RUNS, ExperimentConfig, run_experiment
     from sumo_scenarios.outdir import check_output_dir
 
     check_output_dir(args.out, EXPERIMENT_FILES, what="experiment", inputs=(args.runs,), replaces=False)
     config = ExperimentConfig(runs_dir=str(args.runs), out_dir=str(args.out), doc=None if args.no_doc else str(args.doc),
                               per_dataset=args.per_dataset, workers=args.workers, figure_scenes=args.figure_scenes,
-                              replan_period_s=args.replan_period, ablation_runs=tuple(d for d in args.ablation_runs if d),
+                              replan_period_s=args.replan_period,
+                              ablation_runs=ABLATION_RUNS if args.ablation_runs is None else tuple(d for d in args.ablation_runs if d),
                               ablation_per_dataset=args.ablation_per_dataset,
                               cache=str(args.cache) if args.cache is not None else None)
     print(f"results written to {run_experiment(config)}")
@@ -38,7 +39,8 @@ def register(sub) -> None:
     ex.add_argument("--workers", type=cli_args.at_least(1), default=2)
     ex.add_argument("--figure-scenes", type=cli_args.at_least(1), default=300, help="logged scenes of the open-loop candidate figure")
     ex.add_argument("--replan-period", type=cli_args.replan_period, default=0.1, help="seconds between plans (multiple of 0.1)")
-    ex.add_argument("--ablation-runs", nargs="*", default=["runs/train-long", "runs/train-dropout"],
-                    help="folders of seed-0 runs trained otherwise, each an ablation (make train-long, make train-dropout)")
+    ex.add_argument("--ablation-runs", nargs="*", default=None,
+                    help="folders of seed-0 runs trained otherwise, each an ablation (default runs/train-long, "
+                         "runs/train-dropout and runs/train-follow: make train-long, train-dropout, train-follow)")
     ex.add_argument("--ablation-per-dataset", type=cli_args.at_least(1), default=20, help="scenarios per dataset of the ablations")
     ex.set_defaults(func=_cmd_experiment)

@@ -51,6 +51,10 @@ CANDIDATE_VARIANT = "collision+offroad+stuck"
 COMPARED_METRICS = ("success", "collision", "risk factor")
 
 
+ABLATION_RUNS = ("runs/train-long", "runs/train-dropout", "runs/train-follow")
+"""Folders of seed-0 runs trained otherwise (make train-long, train-dropout, train-follow)."""
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """What the experiment evaluates and where it writes."""
@@ -62,7 +66,7 @@ class ExperimentConfig:
     workers: int = 2
     figure_scenes: int = 300
     replan_period_s: float = 0.1
-    ablation_runs: tuple[str, ...] = ("runs/train-long", "runs/train-dropout")  # seed-0 runs trained otherwise
+    ablation_runs: tuple[str, ...] = ABLATION_RUNS
     ablation_per_dataset: int = 20
     cache: str | None = None
 
@@ -203,15 +207,17 @@ def run_ablations(config: ExperimentConfig, checkpoints: dict[str, Path], main_r
 
 def _training(checkpoint: Path) -> str:
     """How a run was trained, where the ablations differ: its epochs, ego-history dropout, label
-    scheme and speed perturbations."""
+    scheme, speed perturbations and the route-following candidate."""
     from planner.checkpoint import load_checkpoint
 
     tc = load_checkpoint(checkpoint)["train_config"]
     dropout = float(tc.get("ego_history_dropout", 0.0))
-    speed = float(tc.get("data", {}).get("recovery", {}).get("max_speed_change_mps", 0.0))
+    data = tc.get("data", {})
+    speed = float(data.get("recovery", {}).get("max_speed_change_mps", 0.0))
     return (f"{tc['epochs']} epochs" + (f", ego-history dropout {dropout:g}" if dropout else "")
             + (f", {tc['labels']} labels" if tc.get("labels", "paper") != "all" else "")
-            + (f", speed perturbations +-{speed:g} m/s" if speed else ""))
+            + (f", speed perturbations +-{speed:g} m/s" if speed else "")
+            + (", with the follow candidate" if data.get("vectorize", {}).get("follow_candidate") else ""))
 
 
 # --------------------------------------------------------------------------------------- open loop
