@@ -228,8 +228,9 @@ def risk_factor(trace: EpisodeTrace) -> float:
         p_idx, a_idx = _near_pairs(trace, plan_lo, plan_hi, fx, fy)
         # Per step of each near pair: the agent against the bounding box of the plan's candidates
         # at that step, so that only (plan, agent, step) triples that could touch build boxes.
-        step_gap = np.maximum(_gap(fx[a_idx, p_idx], fx[a_idx, p_idx], cx.min(axis=1)[p_idx], cx.max(axis=1)[p_idx]),
-                              _gap(fy[a_idx, p_idx], fy[a_idx, p_idx], cy.min(axis=1)[p_idx], cy.max(axis=1)[p_idx]))
+        qx, qy = fx[a_idx, p_idx], fy[a_idx, p_idx]  # (Q, T)
+        step_gap = np.maximum(_gap(qx, qx, cx.min(axis=1)[p_idx], cx.max(axis=1)[p_idx]),
+                              _gap(qy, qy, cy.min(axis=1)[p_idx], cy.max(axis=1)[p_idx]))
         reach = (np.hypot(*trace.ego_size) + np.hypot(*trace.agent_sizes[a_idx].T)) / 2.0 + CONTACT_TOLERANCE_M
         q, s = np.nonzero(step_gap <= reach[:, None])  # step_gap (Q, T), NaN: absent
         pp, aa, ss = p_idx[q], a_idx[q], s
