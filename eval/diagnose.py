@@ -15,6 +15,8 @@ Each figure is one failure that issue 10 found in checkpoints whose open-loop lo
   the floor, the same errors with no perturbation (on recorded traffic the humans hold their own
   line in the lane, which a planner keeping to the lane centre does not copy), and the residual,
   the perturbed plan's (or drive's) errors from the unperturbed one: what the perturbation leaves;
+  and the floor drive's mean signed offset (left positive): a drift to one side in every scene is
+  a handed bias of the checkpoint, not the humans' own lines;
 - departure: at standstill where the log departs, the share of chosen plans that move 1 m;
 - reward top: the share of scenes where argmax r is the candidate nearest the log (min ADE);
 - endpoint gap: how far the motion candidates end from targets the vehicle can reach in the horizon;
@@ -76,21 +78,23 @@ def _yaw_rate_change(traj: np.ndarray, now: np.ndarray, dt_s: float) -> float:
 
 
 def _path_errors(traj_end: np.ndarray, path: np.ndarray) -> tuple[float, float]:
-    """|heading error| (deg) and |lateral offset| (m) of a state (4,) from a logged path (T, 4)."""
+    """Heading error (deg) and lateral offset (m) of a state (4,) from a logged path (T, 4), both
+    positive to the left."""
     from sumo_scenarios.geometry import wrap_angle
 
     i = int(np.argmin(np.linalg.norm(path[:, :2] - traj_end[:2], axis=1)))
     h = path[i, 2]
     d = traj_end[:2] - path[i, :2]
-    lateral = abs(-d[0] * math.sin(h) + d[1] * math.cos(h))
-    return abs(math.degrees(float(wrap_angle(traj_end[2] - h)))), lateral
+    return math.degrees(float(wrap_angle(traj_end[2] - h))), -d[0] * math.sin(h) + d[1] * math.cos(h)
 
 
 def _add_errors(acc: dict[str, list[float]], key: str, end: np.ndarray, path: np.ndarray) -> None:
-    """Append the heading error and lateral offset of ``end`` from ``path`` under ``key``."""
+    """Append the |heading error|, the |lateral offset| and the signed offset of ``end`` from
+    ``path`` under ``key``."""
     heading, lateral = _path_errors(end, path)
-    acc[f"{key}_heading"].append(heading)
-    acc[f"{key}_offset"].append(lateral)
+    acc[f"{key}_heading"].append(abs(heading))
+    acc[f"{key}_offset"].append(abs(lateral))
+    acc[f"{key}_signed_offset"].append(lateral)
 
 
 def _reachable(target_x: np.ndarray, speed_mps: float, horizon_s: float, limits) -> np.ndarray:
@@ -140,7 +144,7 @@ def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
     acc: dict[str, list[float]] = {k: [] for k in (
         "first_yaw", "first_accel", "plan_change", "expert_change", "departs", "reward_top", "gap", "c",
         "violating", *(f"{w}_{e}" for w in ("rec", "loop", "rec_floor", "loop_floor", "rec_resid", "loop_resid")
-                       for e in ("heading", "offset")))}
+                       for e in ("heading", "offset", "signed_offset")))}
     limits = planner.model.config.limits
     horizon_s = cfg.vectorize.horizon_s
     for rec, sc in pairs:
@@ -222,6 +226,7 @@ def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
         "recovery_residual_heading_deg": mean("rec_resid_heading"),
         "recovery_residual_offset_m": mean("rec_resid_offset"),
         "closed_loop_recovery_floor_offset_m": mean("loop_floor_offset"),
+        "closed_loop_recovery_floor_signed_offset_m": mean("loop_floor_signed_offset"),
         "closed_loop_recovery_residual_heading_deg": mean("loop_resid_heading"),
         "closed_loop_recovery_residual_offset_m": mean("loop_resid_offset"),
         "departure_scenes": float(len(acc["departs"])),

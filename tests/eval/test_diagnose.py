@@ -18,7 +18,9 @@ def test_reachable_targets_lie_between_full_braking_and_full_acceleration():
 def test_path_errors_are_heading_and_lateral_offset_from_the_nearest_logged_point():
     path = np.stack([np.arange(10.0), np.zeros(10), np.zeros(10), np.ones(10)], axis=1)
     heading, lateral = _path_errors(np.array([5.2, -0.5, 0.1, 1.0]), path)
-    assert heading == pytest.approx(math.degrees(0.1)) and lateral == pytest.approx(0.5)
+    assert heading == pytest.approx(math.degrees(0.1)) and lateral == pytest.approx(-0.5)  # right of the path: negative
+    heading, lateral = _path_errors(np.array([5.2, 0.5, -0.1, 1.0]), path)
+    assert heading == pytest.approx(-math.degrees(0.1)) and lateral == pytest.approx(0.5)
 
 
 class Straight:
@@ -71,6 +73,7 @@ def test_every_logged_figure_is_measured_on_the_tiny_recording(tmp_path, tiny_re
     assert figures["recovery_plans"] <= 4 * figures["straight_scenes"]  # four perturbations of the fast ones
     for key in ("recovery_floor_offset_m", "recovery_residual_offset_m", "closed_loop_recovery_residual_offset_m"):
         assert figures[key] >= 0.0, key
+    assert abs(figures["closed_loop_recovery_floor_signed_offset_m"]) <= figures["closed_loop_recovery_floor_offset_m"]
     assert 0.0 <= figures["reward_top_is_nearest"] <= 1.0 and figures["endpoint_gap_m"] >= 0.0
     assert 0.0 <= figures["constraint_auroc_logged"] <= 1.0
 
