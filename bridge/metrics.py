@@ -220,17 +220,17 @@ def risk_factor(trace: EpisodeTrace) -> float:
         ks = np.array([k for k, _ in plans])
         cand = np.stack([c for _, c in plans])  # (P, N, T, 4)
         cx, cy = np.ascontiguousarray(cand[..., 0]), np.ascontiguousarray(cand[..., 1])  # (P, N, T)
+        step_lo_x, step_hi_x, step_lo_y, step_hi_y = cx.min(axis=1), cx.max(axis=1), cy.min(axis=1), cy.max(axis=1)  # (P, T)
         future_steps = np.minimum(ks[:, None] + 1 + np.arange(t), steps)  # (P, T); S = past the end
         fx, fy = agent_x[:, future_steps], agent_y[:, future_steps]  # (A, P, T)
-        flat_x, flat_y = cx.reshape(len(plans), -1), cy.reshape(len(plans), -1)
-        plan_lo = np.stack([flat_x.min(axis=1), flat_y.min(axis=1)], axis=-1)
-        plan_hi = np.stack([flat_x.max(axis=1), flat_y.max(axis=1)], axis=-1)
+        plan_lo = np.stack([step_lo_x.min(axis=1), step_lo_y.min(axis=1)], axis=-1)
+        plan_hi = np.stack([step_hi_x.max(axis=1), step_hi_y.max(axis=1)], axis=-1)
         p_idx, a_idx = _near_pairs(trace, plan_lo, plan_hi, fx, fy)
         # Per step of each near pair: the agent against the bounding box of the plan's candidates
         # at that step, so that only (plan, agent, step) triples that could touch build boxes.
         qx, qy = fx[a_idx, p_idx], fy[a_idx, p_idx]  # (Q, T)
-        step_gap = np.maximum(_gap(qx, qx, cx.min(axis=1)[p_idx], cx.max(axis=1)[p_idx]),
-                              _gap(qy, qy, cy.min(axis=1)[p_idx], cy.max(axis=1)[p_idx]))
+        step_gap = np.maximum(_gap(qx, qx, step_lo_x[p_idx], step_hi_x[p_idx]),
+                              _gap(qy, qy, step_lo_y[p_idx], step_hi_y[p_idx]))
         reach = (np.hypot(*trace.ego_size) + np.hypot(*trace.agent_sizes[a_idx].T)) / 2.0 + CONTACT_TOLERANCE_M
         q, s = np.nonzero(step_gap <= reach[:, None])  # step_gap (Q, T), NaN: absent
         pp, aa, ss = p_idx[q], a_idx[q], s
