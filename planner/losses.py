@@ -8,6 +8,10 @@
   rates in every scene);
 - control change: the mean squared change of acceleration and yaw rate from step to step, the first
   step against the ego's current controls, on the teacher trajectory and every candidate;
+- first step (off by default): Huber on the teacher trajectory's first-step yaw rate and
+  acceleration against the expert's; in closed loop only the first step of each plan is driven, and
+  the whole-trajectory terms leave a constant first-step yaw-rate bias of 0.01 rad/s free, which a
+  10 Hz replanning loop integrates into a drift to one side (issue 10, the weak seeds);
 - target reaching: Huber between each candidate's endpoint and its target (TNT trains the motion
   only towards the ground-truth target, so the other candidates did not go where they were sent);
 - reward: cross-entropy of softmax(r) against softmax(-D / alpha), D the squared L2 distance of a
@@ -28,6 +32,7 @@ import torch.nn.functional as F
 
 from planner.labels import BEST, VIOLATING
 from planner.model import ModelInput, ModelOutput
+from planner.scene import DT_S
 
 REWARD_ALPHA = 0.01
 """TNT's temperature of the scoring target softmax(-D / alpha): with D in m^2 it is all but one-hot
@@ -54,6 +59,7 @@ class LossWeights:
     heading: float = 1.0
     speed: float = 0.5
     control_change: float = 0.1
+    first_step: float = 0.0
     target_reach: float = 0.2
     reward: float = 1.0
     constraint: float = 1.0
@@ -108,6 +114,16 @@ def control_change_loss(controls: torch.Tensor, current: torch.Tensor, mask: tor
     if mask is None:
         return per_candidate.mean()
     return (per_candidate * mask).sum() / mask.sum().clamp(min=1)
+
+
+def first_step_loss(teacher: torch.Tensor, gt: torch.Tensor, dt_s: float = DT_S) -> torch.Tensor:
+    """Huber on the first-step yaw rate (scaled by ``YAW_RATE_CHANGE_SCALE_S``) and acceleration of
+    the teacher trajectory (B, T, 4) against the ground truth's; both start from the ego's state, so
+    their first states differ by the difference of their first controls times ``dt_s``."""
+    yaw = wrap(teacher[:, 0, 2] - gt[:, 0, 2]) / dt_s * YAW_RATE_CHANGE_SCALE_S
+    accel = (teacher[:, 0, 3] - gt[:, 0, 3]) / dt_s
+    err = torch.stack([yaw, accel], dim=-1)
+    return F.smooth_l1_loss(err, torch.zeros_like(err))
 
 
 def target_reach_loss(trajectories: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -184,13 +200,15 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
     learned = out.candidate_mask[:, :m]
     change = 0.5 * (control_change_loss(out.teacher_controls[:, None], inputs.ego_controls)
                     + control_change_loss(out.controls, inputs.ego_controls, learned))
+    first = first_step_loss(out.teacher_trajectory, gt)
     reach = target_reach_loss(out.trajectories[:, :m], out.target_points, out.selected_mask)
     distance = trajectory_distance(out.trajectories.detach(), gt)
     reward = reward_loss(out.rewards, out.candidate_mask, distance, weights.reward_alpha)
     parts = {"target_cls": cls, "target_offset": offset, "motion": motion, "heading": heading, "speed": speed,
-             "control_change": change, "target_reach": reach, "reward": reward}
+             "control_change": change, "first_step": first, "target_reach": reach, "reward": reward}
     total = (weights.target * (cls + offset) + weights.motion * motion + weights.heading * heading
-             + weights.speed * speed + weights.control_change * change + weights.target_reach * reach
+             + weights.speed * speed + weights.control_change * change + weights.first_step * first
+             + weights.target_reach * reach
              + weights.reward * reward)
     return _add_unsupervised(total, parts, out, labels, weights, balanced_constraint)
 
