@@ -132,7 +132,8 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
 
     paths = {str(p): p for p in args.checkpoint} or {name: p for name, p in shipped_checkpoints().items()}
     cache = str(args.cache) if args.cache is not None else None
-    results = {name: diagnose(path, args.scenarios, args.closed_loop, cache) for name, path in paths.items()}
+    results = {name: diagnose(path, args.scenarios, args.closed_loop, cache, not args.no_recovery)
+               for name, path in paths.items()}
     print(diagnosis_table(results))
     if args.json is not None:
         write_json(results, args.json)
@@ -208,6 +209,8 @@ def register(sub) -> None:
     diag.add_argument("--closed-loop", default=DIAGNOSE_CLOSED_LOOP, metavar="SELECTION",
                       help=f"replay episodes for the closed-loop AUROC (default {DIAGNOSE_CLOSED_LOOP}; 'none' = skip)")
     diag.add_argument("--json", type=cli_args.output_file(".json"), default=None, help="also write the figures here")
+    diag.add_argument("--no-recovery", action="store_true",
+                      help="leave out the perturbed plans and drives (most of the time): the biases of many checkpoints")
     diag.set_defaults(func=_cmd_diagnose)
 
     export = sub.add_parser("export-checkpoint", help="copy a checkpoint without its optimiser state, for release")

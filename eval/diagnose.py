@@ -129,8 +129,9 @@ def _drive(planner, ls, ego_history: np.ndarray, scenario, recording) -> np.ndar
     return np.array(driven)
 
 
-def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
-    """Every figure measured on logged scenes (all but the closed-loop AUROC)."""
+def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True) -> dict[str, float]:
+    """Every figure measured on logged scenes (all but the closed-loop AUROC); ``recovery=False``
+    leaves out the perturbed plans and the 3 s drives (most of the time; their figures are nan)."""
     import torch
 
     from planner.dataset import collate_inputs, future_boxes, logged_steps
@@ -184,7 +185,7 @@ def logged_figures(planner, pairs: Sequence, data_config) -> dict[str, float]:
                 acc["first_accel"].append(accel)
                 acc["plan_change"].append(_yaw_rate_change(chosen, now, DT_S))
                 acc["expert_change"].append(_yaw_rate_change(future, now, DT_S))
-                if now[3] >= RECOVERY_MIN_SPEED_MPS:
+                if recovery and now[3] >= RECOVERY_MIN_SPEED_MPS:
                     plan0 = planner.plan(scene).trajectory
                     drive0 = _drive(planner, ls, ls.history.states[e], sc, rec)
                     _add_errors(acc, "rec_floor", plan0[-1], future)
@@ -301,13 +302,13 @@ def closed_loop_auroc(checkpoint: Path, scenarios: str, cache: str | None) -> di
 
 
 def diagnose(checkpoint: Path, scenarios: str = DEFAULT_SCENARIOS, closed_loop: str = DEFAULT_CLOSED_LOOP,
-             cache: str | None = None) -> dict[str, float]:
-    """Every figure of the module docstring for one checkpoint."""
+             cache: str | None = None, recovery: bool = True) -> dict[str, float]:
+    """Every figure of the module docstring for one checkpoint (``recovery``: see logged_figures)."""
     from planner.learned import LearnedPlanner
     from sumo_scenarios.catalog import select_scenarios
 
     planner = LearnedPlanner(checkpoint)
-    figures = logged_figures(planner, select_scenarios(scenarios, cache), planner.data_config)
+    figures = logged_figures(planner, select_scenarios(scenarios, cache), planner.data_config, recovery)
     figures.update(stopped_car_figures(planner))
     if closed_loop != "none":
         figures.update(closed_loop_auroc(checkpoint, closed_loop, cache))

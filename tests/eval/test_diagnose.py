@@ -76,6 +76,9 @@ def test_every_logged_figure_is_measured_on_the_tiny_recording(tmp_path, tiny_re
     assert abs(figures["closed_loop_recovery_floor_signed_offset_m"]) <= figures["closed_loop_recovery_floor_offset_m"]
     assert 0.0 <= figures["reward_top_is_nearest"] <= 1.0 and figures["endpoint_gap_m"] >= 0.0
     assert 0.0 <= figures["constraint_auroc_logged"] <= 1.0
+    quick = logged_figures(planner, [(tiny_recording, sc) for sc in tiny_recording.scenarios[:3]], sparse, recovery=False)
+    assert quick["recovery_plans"] == 0 and math.isnan(quick["recovery_offset_m"])
+    assert quick["first_yaw_rate_bias_radps"] == figures["first_yaw_rate_bias_radps"]
 
 
 @pytest.mark.sumo
