@@ -207,7 +207,7 @@ def run_ablations(config: ExperimentConfig, checkpoints: dict[str, Path], main_r
 
 def _training(checkpoint: Path) -> str:
     """How a run was trained, where the ablations differ: its epochs, ego-history dropout, label
-    scheme, speed perturbations and the route-following candidate."""
+    scheme, speed perturbations, the route-following candidate and the first-step loss."""
     from planner.checkpoint import load_checkpoint
 
     tc = load_checkpoint(checkpoint)["train_config"]
@@ -217,7 +217,8 @@ def _training(checkpoint: Path) -> str:
     return (f"{tc['epochs']} epochs" + (f", ego-history dropout {dropout:g}" if dropout else "")
             + (f", {tc['labels']} labels" if tc.get("labels", "paper") != "all" else "")
             + (f", speed perturbations +-{speed:g} m/s" if speed else "")
-            + (", with the follow candidate" if data.get("vectorize", {}).get("follow_candidate") else ""))
+            + (", with the follow candidate" if data.get("vectorize", {}).get("follow_candidate") else "")
+            + f", first-step loss {float(tc.get('loss', {}).get('first_step', 0.0)):g}")
 
 
 # --------------------------------------------------------------------------------------- open loop

@@ -8,7 +8,7 @@
   rates in every scene);
 - control change: the mean squared change of acceleration and yaw rate from step to step, the first
   step against the ego's current controls, on the teacher trajectory and every candidate;
-- first step (off by default): Huber on the teacher trajectory's first-step yaw rate and
+- first step: Huber on the teacher trajectory's first-step yaw rate and
   acceleration against the expert's; in closed loop only the first step of each plan is driven, and
   the whole-trajectory terms leave a constant first-step yaw-rate bias of 0.01 rad/s free, which a
   10 Hz replanning loop integrates into a drift to one side (issue 10, the weak seeds);
@@ -52,14 +52,16 @@ class LossWeights:
     nearest the log in only 5-36 % of training scenes (issue 10); the constraint stream is a
     second scoring stream and weighs the same; node completion 1 as in VectorNet. Heading, speed,
     control change and target reaching are issue 10's additions to the motion loss (0 switches
-    each off)."""
+    each off). The first-step term is round eight's: without it a seed's motion head kept a constant
+    first-step yaw rate of -0.013 to +0.009 rad/s, and the runs that drifted right left the road in
+    half of their inD episodes (docs/planner.md section 4); 0 gives the runs before it."""
 
     target: float = 0.1
     motion: float = 1.0
     heading: float = 1.0
     speed: float = 0.5
     control_change: float = 0.1
-    first_step: float = 0.0
+    first_step: float = 2.0
     target_reach: float = 0.2
     reward: float = 1.0
     constraint: float = 1.0
