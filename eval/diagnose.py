@@ -139,11 +139,11 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
     from planner.recovery import perturb_history
     from planner.scene import DT_S, StateHistory, build_scene
     from planner.train import auroc
-    from planner.vectorize import states_to_map_frame, vectorize
+    from planner.vectorize import states_to_map_frame, to_ego_frame, vectorize
 
     cfg = replace(data_config, recovery=replace(data_config.recovery, fraction=0.0))
     acc: dict[str, list[float]] = {k: [] for k in (
-        "first_yaw", "first_accel", "plan_change", "expert_change", "departs", "reward_top", "gap", "c",
+        "first_yaw", "teacher_yaw", "first_accel", "plan_change", "expert_change", "departs", "reward_top", "gap", "c",
         "violating", *(f"{w}_{e}" for w in ("rec", "loop", "rec_floor", "loop_floor", "rec_resid", "loop_resid")
                        for e in ("heading", "offset", "signed_offset")))}
     limits = planner.model.config.limits
@@ -155,8 +155,9 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
             future = ls.tracks.states[e, ls.future]
             scene = build_scene(ls.history, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap)
             sv = vectorize(scene, cfg.vectorize)
+            logged_end = torch.as_tensor(to_ego_frame(future[-1:, :2], sv.ego_pose), dtype=torch.float32)
             with torch.inference_mode():
-                out = planner.model(collate_inputs([sv]))
+                out = planner.model(collate_inputs([sv]), gt_target=logged_end)
             keep = out.candidate_mask[0].numpy()
             traj = states_to_map_frame(out.trajectories[0].double().numpy()[keep], sv.ego_pose)
             probs = out.probabilities[0].numpy()[keep]
@@ -182,6 +183,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
             if turn < STRAIGHT_RAD and ego_yaw_rate < STRAIGHT_RAD and steady and now[3] > 1.0:
                 yaw, accel = _first_controls(chosen, now, DT_S)
                 acc["first_yaw"].append(yaw)
+                acc["teacher_yaw"].append(float(out.teacher_trajectory[0, 0, 2]) / DT_S)
                 acc["first_accel"].append(accel)
                 acc["plan_change"].append(_yaw_rate_change(chosen, now, DT_S))
                 acc["expert_change"].append(_yaw_rate_change(future, now, DT_S))
@@ -213,6 +215,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
         "straight_scenes": float(len(acc["first_yaw"])),
         "first_yaw_rate_bias_radps": mean("first_yaw"),
         "first_yaw_rate_abs_radps": mean("first_yaw", np.abs),
+        "teacher_first_yaw_rate_bias_radps": mean("teacher_yaw"),
         "first_accel_bias_mps2": mean("first_accel"),
         "yaw_rate_change_radps": mean("plan_change"),
         "expert_yaw_rate_change_radps": expert_change,

@@ -79,6 +79,7 @@ def test_every_logged_figure_is_measured_on_the_tiny_recording(tmp_path, tiny_re
     quick = logged_figures(planner, [(tiny_recording, sc) for sc in tiny_recording.scenarios[:3]], sparse, recovery=False)
     assert quick["recovery_plans"] == 0 and math.isnan(quick["recovery_offset_m"])
     assert quick["first_yaw_rate_bias_radps"] == figures["first_yaw_rate_bias_radps"]
+    assert math.isfinite(figures["teacher_first_yaw_rate_bias_radps"])
 
 
 @pytest.mark.sumo
