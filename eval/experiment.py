@@ -207,7 +207,7 @@ def run_ablations(config: ExperimentConfig, checkpoints: dict[str, Path], main_r
 
 def _training(checkpoint: Path) -> str:
     """How a run was trained, where the ablations differ: its epochs, ego-history dropout, label
-    scheme, speed perturbations, the route-following candidate and the first-step yaw-bias weight."""
+    scheme, speed perturbations, the route-following candidate and the first-yaw loss weight."""
     from planner.checkpoint import load_checkpoint
 
     tc = load_checkpoint(checkpoint)["train_config"]
@@ -218,7 +218,7 @@ def _training(checkpoint: Path) -> str:
             + (f", {tc['labels']} labels" if tc.get("labels", "paper") != "all" else "")
             + (f", speed perturbations +-{speed:g} m/s" if speed else "")
             + (", with the follow candidate" if data.get("vectorize", {}).get("follow_candidate") else "")
-            + f", first-step yaw bias {float(tc.get('loss', {}).get('first_yaw_bias', 0.0)):g}")
+            + f", first-yaw weight {float(tc.get('loss', {}).get('first_yaw', 0.0)):g}")
 
 
 # --------------------------------------------------------------------------------------- open loop

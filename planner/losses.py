@@ -8,13 +8,13 @@
   rates in every scene);
 - control change: the mean squared change of acceleration and yaw rate from step to step, the first
   step against the ego's current controls, on the teacher trajectory and every candidate;
-- first-step yaw bias: Huber on the batch mean of the teacher trajectory's first-step yaw-rate
-  error against the expert's. Closed loop drives only the first 0.1 s of each plan, and the
-  whole-trajectory terms leave a constant first-step yaw rate of about 0.01 rad/s free, which 10 Hz
-  replanning integrates into a drift to one side (issue 10, the weak seeds). The mean alone: the
-  expert's own first step is not imitated scene by scene (at a departure from standstill the
-  human accelerates by less than 0.1 m/s^2 in the first 0.1 s in 69 % of the training samples, and
-  a per-scene first-step term taught a replanning ego to stay);
+- first yaw: Huber on the teacher trajectory's first-step yaw rate against the expert's. Closed
+  loop drives only the first 0.1 s of each plan, and the whole-trajectory terms leave a constant
+  first-step yaw rate of about 0.01 rad/s free, which 10 Hz replanning integrates into a drift to
+  one side (issue 10, the weak seeds). The yaw rate alone: the human's first 0.1 s of a departure
+  from standstill is nearly at rest in 69 % of the training samples, and imitating each scene's
+  first acceleration would teach a replanning ego to stay; the batch mean of the yaw-rate error
+  alone left the straight scenes' bias in place (docs/results.md, eighth round);
 - target reaching: Huber between each candidate's endpoint and its target (TNT trains the motion
   only towards the ground-truth target, so the other candidates did not go where they were sent);
 - reward: cross-entropy of softmax(r) against softmax(-D / alpha), D the squared L2 distance of a
@@ -55,16 +55,16 @@ class LossWeights:
     nearest the log in only 5-36 % of training scenes (issue 10); the constraint stream is a
     second scoring stream and weighs the same; node completion 1 as in VectorNet. Heading, speed,
     control change and target reaching are issue 10's additions to the motion loss (0 switches
-    each off). The first-step yaw bias is round eight's: without it a seed's motion head kept a
-    constant first-step yaw rate of -0.011 to +0.008 rad/s, and the runs that drifted right left the
-    road in half of their inD episodes (docs/results.md, eighth round); 0 gives the runs before it."""
+    each off). The first yaw term is round eight's: without it a seed's motion head kept a constant
+    first-step yaw rate of -0.011 to +0.008 rad/s, and the runs that drifted right left the road in
+    half of their inD episodes (docs/results.md, eighth round); 0 gives the runs before it."""
 
     target: float = 0.1
     motion: float = 1.0
     heading: float = 1.0
     speed: float = 0.5
     control_change: float = 0.1
-    first_yaw_bias: float = 2.0
+    first_yaw: float = 1.0
     target_reach: float = 0.2
     reward: float = 1.0
     constraint: float = 1.0
@@ -121,12 +121,12 @@ def control_change_loss(controls: torch.Tensor, current: torch.Tensor, mask: tor
     return (per_candidate * mask).sum() / mask.sum().clamp(min=1)
 
 
-def first_yaw_bias_loss(teacher: torch.Tensor, gt: torch.Tensor, dt_s: float = DT_S) -> torch.Tensor:
-    """Huber on the batch mean of the first-step yaw-rate error (scaled by ``YAW_RATE_CHANGE_SCALE_S``)
-    of the teacher trajectory (B, T, 4) against the ground truth; both start from the ego's state, so
-    their first headings differ by the difference of their first yaw rates times ``dt_s``."""
-    bias = (wrap(teacher[:, 0, 2] - gt[:, 0, 2]) / dt_s * YAW_RATE_CHANGE_SCALE_S).mean()
-    return F.smooth_l1_loss(bias, torch.zeros_like(bias))
+def first_yaw_loss(teacher: torch.Tensor, gt: torch.Tensor, dt_s: float = DT_S) -> torch.Tensor:
+    """Huber on the first-step yaw-rate error (scaled by ``YAW_RATE_CHANGE_SCALE_S``) of the teacher
+    trajectory (B, T, 4) against the ground truth; both start from the ego's state, so their first
+    headings differ by the difference of their first yaw rates times ``dt_s``."""
+    err = wrap(teacher[:, 0, 2] - gt[:, 0, 2]) / dt_s * YAW_RATE_CHANGE_SCALE_S
+    return F.smooth_l1_loss(err, torch.zeros_like(err))
 
 
 def target_reach_loss(trajectories: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -203,14 +203,14 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
     learned = out.candidate_mask[:, :m]
     change = 0.5 * (control_change_loss(out.teacher_controls[:, None], inputs.ego_controls)
                     + control_change_loss(out.controls, inputs.ego_controls, learned))
-    bias = first_yaw_bias_loss(out.teacher_trajectory, gt)
+    first_yaw = first_yaw_loss(out.teacher_trajectory, gt)
     reach = target_reach_loss(out.trajectories[:, :m], out.target_points, out.selected_mask)
     distance = trajectory_distance(out.trajectories.detach(), gt)
     reward = reward_loss(out.rewards, out.candidate_mask, distance, weights.reward_alpha)
     parts = {"target_cls": cls, "target_offset": offset, "motion": motion, "heading": heading, "speed": speed,
-             "control_change": change, "first_yaw_bias": bias, "target_reach": reach, "reward": reward}
+             "control_change": change, "first_yaw": first_yaw, "target_reach": reach, "reward": reward}
     total = (weights.target * (cls + offset) + weights.motion * motion + weights.heading * heading
-             + weights.speed * speed + weights.control_change * change + weights.first_yaw_bias * bias
+             + weights.speed * speed + weights.control_change * change + weights.first_yaw * first_yaw
              + weights.target_reach * reach
              + weights.reward * reward)
     return _add_unsupervised(total, parts, out, labels, weights, balanced_constraint)

@@ -6,7 +6,7 @@ import torch
 from planner.losses import (
     constraint_loss,
     control_change_loss,
-    first_yaw_bias_loss,
+    first_yaw_loss,
     heading_loss,
     reward_loss,
     target_loss,
@@ -102,13 +102,13 @@ def test_target_reach_is_the_endpoint_huber_over_the_valid_candidates():
     assert target_reach_loss(traj, targets, mask).item() == pytest.approx(0.5 * 0.5 ** 2, rel=1e-6)
 
 
-def test_first_yaw_bias_loss_is_the_huber_of_the_batch_mean_first_step_yaw_rate_error():
-    gt = torch.zeros(2, 3, 4)
+def test_first_yaw_loss_weighs_only_the_first_steps_yaw_rate():
+    gt = torch.zeros(1, 3, 4)
     gt[..., 3] = 10.0
     teacher = gt.clone()
-    teacher[:, 1:, 2] = 0.5  # later steps, and speeds, are the other terms' business
-    teacher[:, 0, 3] = 11.0
-    teacher[0, 0, 2], teacher[1, 0, 2] = 0.001, -0.001  # errors that cancel over the batch are no bias
-    assert first_yaw_bias_loss(teacher, gt, dt_s=0.1).item() == pytest.approx(0.0, abs=1e-6)
-    teacher[1, 0, 2] = 0.001 + 2 * math.pi  # 0.01 rad/s in both scenes (x10 = 0.1), wrapped
-    assert first_yaw_bias_loss(teacher, gt, dt_s=0.1).item() == pytest.approx(0.5 * 0.1 ** 2, rel=1e-3)
+    teacher[0, 1:, 2] = 0.5  # later steps, and speeds, are the other terms' business
+    teacher[0, 0, 3] = 11.0
+    teacher[0, 0, 2] = 2 * math.pi  # a full turn is no yaw rate
+    assert first_yaw_loss(teacher, gt, dt_s=0.1).item() == pytest.approx(0.0, abs=1e-5)
+    teacher[0, 0, 2] = 0.001  # 0.01 rad/s (x10 = 0.1) in the first 0.1 s: Huber 0.5 * 0.1^2
+    assert first_yaw_loss(teacher, gt, dt_s=0.1).item() == pytest.approx(0.5 * 0.1 ** 2, rel=1e-3)
