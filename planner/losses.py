@@ -12,8 +12,8 @@
   loop drives only the first 0.1 s of each plan, and the whole-trajectory terms leave a constant
   first-step yaw rate of about 0.01 rad/s free, which 10 Hz replanning integrates into a drift to
   one side (issue 10, the weak seeds). The yaw rate alone: the human's first 0.1 s of a departure
-  from standstill is nearly at rest in 69 % of the training samples, and imitating each scene's
-  first acceleration would teach a replanning ego to stay; the batch mean of the yaw-rate error
+  from standstill is nearly at rest in 69 % of the training samples, and a first try that imitated
+  each scene's first acceleration too stalled more; the batch mean of the yaw-rate error
   alone left the straight scenes' bias in place (docs/results.md, eighth round);
 - target reaching: Huber between each candidate's endpoint and its target (TNT trains the motion
   only towards the ground-truth target, so the other candidates did not go where they were sent);
