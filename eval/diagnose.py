@@ -5,7 +5,9 @@ Each figure is one failure that issue 10 found in checkpoints whose open-loop lo
 
 - first-step bias: the chosen plan's first yaw rate and acceleration on logged scenes where the
   expert drives straight at a steady speed (a planner that starts every plan with a swerve leaves
-  the road when only the first 0.1 s of each plan is executed);
+  the road when only the first 0.1 s of each plan is executed), and the motion head's own first
+  yaw rate towards the logged endpoint (teacher forcing): equal to the chosen plan's when the bias
+  is the motion head's, not the scoring's;
 - control change: the chosen plans' mean step-to-step yaw-rate change against the expert's;
 - recovery: the ego put 10 degrees askew or 1 m aside (planner.recovery bends its history); the
   chosen plan's heading error and lateral offset from the logged path after 3 s; and the same

@@ -211,8 +211,7 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
              "control_change": change, "first_yaw": first_yaw, "target_reach": reach, "reward": reward}
     total = (weights.target * (cls + offset) + weights.motion * motion + weights.heading * heading
              + weights.speed * speed + weights.control_change * change + weights.first_yaw * first_yaw
-             + weights.target_reach * reach
-             + weights.reward * reward)
+             + weights.target_reach * reach + weights.reward * reward)
     return _add_unsupervised(total, parts, out, labels, weights, balanced_constraint)
 
 
