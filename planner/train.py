@@ -336,6 +336,16 @@ ClosedLoopValidator = Callable[[Path], dict[str, float]]
 among them. The evaluation layer provides it (planner does not import the bridge)."""
 
 
+def _check_same_loss(path: str, saved: dict, loss: LossWeights) -> None:
+    """A resumed run trains on with the loss it began with: a weight that differs (a term the
+    checkpoint does not name was not there, weight 0) is an error naming the term."""
+    for name, value in asdict(loss).items():
+        before = float(saved.get(name, 0.0))
+        if before != float(value):
+            raise DataError(path, f"train_config.loss.{name}", f"{value:g} (this run's weight; resume with "
+                            f"--loss-weight {name}={before:g}, or start a new run)", f"{before:g}")
+
+
 def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
           val_data: Sequence[tuple[Recording, Scenario]] = (),
           closed_loop: ClosedLoopValidator | None = None) -> Path:
@@ -376,6 +386,7 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
             if ck["data_hash"] != train_ds.hash or ck["variant"] != config.variant:
                 raise DataError(config.resume, "data_hash", f"a checkpoint of variant {config.variant} on data "
                                 f"{train_ds.hash}", f"variant {ck['variant']} on data {ck['data_hash']}")
+            _check_same_loss(config.resume, ck["train_config"].get("loss", {}), config.loss)
             model.load_state_dict(ck["model_state"])
             opt.load_state_dict(ck["optimizer_state"])
             start_epoch, best_score = int(ck["epoch"]) + 1, float(ck["best_score"])

@@ -8,8 +8,18 @@ import torch
 from planner.checkpoint import load_checkpoint
 from planner.dataset import DataConfig, PlannerDataset, build_dataset
 from planner.learned import LearnedPlanner
+from planner.losses import LossWeights
 from planner.recovery import RecoveryConfig
-from planner.train import DEPARTURE_WEIGHT, TURN_WEIGHT, TrainConfig, auroc, sample_weights, train
+from planner.train import (
+    DEPARTURE_WEIGHT,
+    TURN_WEIGHT,
+    TrainConfig,
+    _check_same_loss,
+    auroc,
+    sample_weights,
+    train,
+)
+from sumo_scenarios.errors import DataError
 
 
 def test_auroc_by_hand():
@@ -157,3 +167,10 @@ def test_a_run_stopped_in_a_closed_loop_validation_resumes_that_epoch_and_drives
     assert [r["epoch"] for r in rows] == ["0", "1", "2"]
     assert [float(r["closed_loop_score"]) for r in rows] == pytest.approx([0.1, 0.3, 0.4])
     assert load_checkpoint(tmp_path / "run" / "best.pt")["epoch"] == 2
+
+
+def test_a_run_resumes_only_with_the_loss_it_began_with():
+    before_round_eight = {k: v for k, v in vars(LossWeights()).items() if k != "first_yaw"}
+    _check_same_loss("last.pt", before_round_eight, LossWeights(first_yaw=0.0))  # an absent term weighed 0
+    with pytest.raises(DataError, match=r"train_config\.loss\.first_yaw.*--loss-weight first_yaw=0"):
+        _check_same_loss("last.pt", before_round_eight, LossWeights())
