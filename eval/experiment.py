@@ -209,6 +209,7 @@ def _training(checkpoint: Path) -> str:
     """How a run was trained, where the ablations differ: its epochs, ego-history dropout, label
     scheme, speed perturbations, the route-following candidate and the first-yaw loss weight."""
     from planner.checkpoint import load_checkpoint
+    from planner.losses import trained_weights
 
     tc = load_checkpoint(checkpoint)["train_config"]
     dropout = float(tc.get("ego_history_dropout", 0.0))
@@ -218,7 +219,7 @@ def _training(checkpoint: Path) -> str:
             + (f", {tc['labels']} labels" if tc.get("labels", "paper") != "all" else "")
             + (f", speed perturbations +-{speed:g} m/s" if speed else "")
             + (", with the follow candidate" if data.get("vectorize", {}).get("follow_candidate") else "")
-            + f", first-yaw weight {float(tc.get('loss', {}).get('first_yaw', 0.0)):g}")
+            + f", first-yaw weight {trained_weights(tc.get('loss', {})).first_yaw:g}")
 
 
 # --------------------------------------------------------------------------------------- open loop

@@ -28,7 +28,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import torch
 import torch.nn.functional as F
@@ -70,6 +70,12 @@ class LossWeights:
     constraint: float = 1.0
     node_completion: float = 1.0
     reward_alpha: float = REWARD_ALPHA
+
+
+def trained_weights(saved: dict) -> LossWeights:
+    """The weights a run recorded in its train_config trained with: a term it does not name was
+    added after it and weighed 0 there."""
+    return LossWeights(**{f.name: float(saved.get(f.name, 0.0)) for f in fields(LossWeights)})
 
 
 def positive_target(targets: torch.Tensor, target_mask: torch.Tensor, gt_end: torch.Tensor) -> torch.Tensor:

@@ -31,7 +31,7 @@ from planner.labels import (
     Violations,
     constraint_labels,
 )
-from planner.losses import LossWeights, positive_target, total_loss
+from planner.losses import LossWeights, positive_target, total_loss, trained_weights
 from planner.model import ConstraintPlanner, ModelConfig, ModelInput, ModelOutput
 from planner.onpolicy import OnPolicyConfig, collect
 from planner.variants import DEFAULT_VARIANT, label_kinds, uses_constraint
@@ -337,10 +337,11 @@ among them. The evaluation layer provides it (planner does not import the bridge
 
 
 def _check_same_loss(path: str, saved: dict, loss: LossWeights) -> None:
-    """A resumed run trains on with the loss it began with: a weight that differs (a term the
-    checkpoint does not name was not there, weight 0) is an error naming the term."""
+    """A resumed run trains on with the loss it began with (``trained_weights`` of its record): a
+    weight that differs is an error naming the term."""
+    began = asdict(trained_weights(saved))
     for name, value in asdict(loss).items():
-        before = float(saved.get(name, 0.0))
+        before = began[name]
         if before != float(value):
             raise DataError(path, f"train_config.loss.{name}", f"{value:g} (this run's weight; resume with "
                             f"--loss-weight {name}={before:g}, or start a new run)", f"{before:g}")
