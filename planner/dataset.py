@@ -103,6 +103,7 @@ class Batch:
     ego_size: np.ndarray  # (B, 2)
     agent_boxes: list[np.ndarray]  # B x (A, T, 5) map frame, NaN where absent
     net_paths: list[str]  # B road maps (for the drivable area)
+    logged: torch.Tensor  # (B,) bool: the log's own step (not a recovery perturbation or an obstacle copy)
 
 
 def collate_inputs(scenes: Sequence[SceneVectors]) -> ModelInput:
@@ -357,6 +358,7 @@ class PlannerDataset:
             ego_size=self.a["ego_size"][idx].astype(float),
             agent_boxes=[self.agent_boxes(i) for i in idx],
             net_paths=[self.net_paths[int(self.a["net_index"][i])] for i in idx],
+            logged=torch.from_numpy(~self.a["perturbed"][idx]),
         )
 
 

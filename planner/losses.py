@@ -46,6 +46,9 @@ HEADING_M_PER_RAD = 5.0
 """A heading error weighs like this many metres per radian (0.1 rad like 0.5 m)."""
 YAW_RATE_CHANGE_SCALE_S = 10.0
 """A yaw-rate change of 0.1 rad/s per step weighs like an acceleration change of 1 m/s^2."""
+FIRST_YAW_SCALE_S = 100.0
+"""The first yaw term's unit is 0.01 rad/s: a bias of that size, which leaves a lane within about
+10 s, sits at the Huber loss's bend, so its gradient is not a hundredth of the other terms'."""
 
 
 @dataclass(frozen=True)
@@ -127,12 +130,19 @@ def control_change_loss(controls: torch.Tensor, current: torch.Tensor, mask: tor
     return (per_candidate * mask).sum() / mask.sum().clamp(min=1)
 
 
-def first_yaw_loss(teacher: torch.Tensor, gt: torch.Tensor, dt_s: float = DT_S) -> torch.Tensor:
-    """Huber on the first-step yaw-rate error (scaled by ``YAW_RATE_CHANGE_SCALE_S``) of the teacher
-    trajectory (B, T, 4) against the ground truth; both start from the ego's state, so their first
-    headings differ by the difference of their first yaw rates times ``dt_s``."""
-    err = wrap(teacher[:, 0, 2] - gt[:, 0, 2]) / dt_s * YAW_RATE_CHANGE_SCALE_S
-    return F.smooth_l1_loss(err, torch.zeros_like(err))
+def first_yaw_loss(teacher: torch.Tensor, gt: torch.Tensor, logged: torch.Tensor | None = None,
+                   dt_s: float = DT_S) -> torch.Tensor:
+    """Huber on the first-step yaw-rate error (in units of 1 / ``FIRST_YAW_SCALE_S``) of the
+    teacher trajectory (B, T, 4) against the ground truth, over the ``logged`` (B,) scenes (None:
+    all); both start from the ego's state, so their first headings differ by the difference of
+    their first yaw rates times ``dt_s``. The constructed samples (recovery perturbations, obstacle
+    copies) are left out: their first step is the construction's, not a driver's, and their errors
+    of ~0.15 rad/s would set the term's gradient."""
+    err = wrap(teacher[:, 0, 2] - gt[:, 0, 2]) / dt_s * FIRST_YAW_SCALE_S
+    per_scene = F.smooth_l1_loss(err, torch.zeros_like(err), reduction="none")
+    if logged is None:
+        return per_scene.mean()
+    return (per_scene * logged).sum() / logged.sum().clamp(min=1)
 
 
 def target_reach_loss(trajectories: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -188,15 +198,16 @@ def completion_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tens
 
 
 def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: torch.Tensor | None,
-               weights: LossWeights, balanced_constraint: bool = False,
-               imitation: bool = True) -> tuple[torch.Tensor, dict[str, float]]:
+               weights: LossWeights, balanced_constraint: bool = False, imitation: bool = True,
+               logged: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
     """The weighted sum of every term of one forward pass, and each term's value.
 
     ``out`` is a ModelOutput with its teacher trajectory, ``inputs`` the ModelInput, ``gt`` (B, T, 4)
     the ground truth in the ego frame and ``labels`` (B, N) the constraint labels of the candidates
     (None: the variant trains no constraint head); ``balanced_constraint`` for the ``all`` labels.
     ``imitation=False`` leaves out every term that imitates ``gt`` (on-policy samples: only the
-    constraint and node completion, which need no expert).
+    constraint and node completion, which need no expert); ``logged`` (B,) marks the scenes that
+    are not recovery perturbations (None: all are).
     """
     if not imitation:
         return _add_unsupervised(out.rewards.new_zeros(()), {}, out, labels, weights, balanced_constraint)
@@ -209,7 +220,7 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
     learned = out.candidate_mask[:, :m]
     change = 0.5 * (control_change_loss(out.teacher_controls[:, None], inputs.ego_controls)
                     + control_change_loss(out.controls, inputs.ego_controls, learned))
-    first_yaw = first_yaw_loss(out.teacher_trajectory, gt)
+    first_yaw = first_yaw_loss(out.teacher_trajectory, gt, logged)
     reach = target_reach_loss(out.trajectories[:, :m], out.target_points, out.selected_mask)
     distance = trajectory_distance(out.trajectories.detach(), gt)
     reward = reward_loss(out.rewards, out.candidate_mask, distance, weights.reward_alpha)

@@ -159,7 +159,7 @@ def train_step(model: ConstraintPlanner, opt: torch.optim.Optimizer, batch: Batc
     out = model(batch.inputs, gt_target=gt_target, node_mask=model.node_mask(batch.inputs, mask_generator))
     labels = label_batch(out, batch, kinds, scheme)[0] if model.use_constraint else None
     loss, parts = total_loss(out, batch.inputs, batch.gt, labels, weights, balanced_constraint=scheme == "all",
-                             imitation=imitation)
+                             imitation=imitation, logged=batch.logged)
     opt.zero_grad(set_to_none=True)
     loss.backward()
     opt.step()

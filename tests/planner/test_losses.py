@@ -110,5 +110,14 @@ def test_first_yaw_loss_weighs_only_the_first_steps_yaw_rate():
     teacher[0, 0, 3] = 11.0
     teacher[0, 0, 2] = 2 * math.pi  # a full turn is no yaw rate
     assert first_yaw_loss(teacher, gt, dt_s=0.1).item() == pytest.approx(0.0, abs=1e-5)
-    teacher[0, 0, 2] = 0.001  # 0.01 rad/s (x10 = 0.1) in the first 0.1 s: Huber 0.5 * 0.1^2
-    assert first_yaw_loss(teacher, gt, dt_s=0.1).item() == pytest.approx(0.5 * 0.1 ** 2, rel=1e-3)
+    teacher[0, 0, 2] = 0.0005  # 0.005 rad/s (x100 = 0.5) in the first 0.1 s: Huber 0.5 * 0.5^2
+    assert first_yaw_loss(teacher, gt, dt_s=0.1).item() == pytest.approx(0.5 * 0.5 ** 2, rel=1e-3)
+
+
+def test_first_yaw_loss_leaves_out_constructed_samples():
+    gt = torch.zeros(2, 3, 4)
+    teacher = gt.clone()
+    teacher[0, 0, 2] = 0.0005  # the log's own step: 0.005 rad/s off
+    teacher[1, 0, 2] = 0.02  # a recovery sample: 0.2 rad/s off, not counted
+    assert first_yaw_loss(teacher, gt, torch.tensor([True, False]), dt_s=0.1).item() == pytest.approx(0.5 * 0.5 ** 2, rel=1e-3)
+    assert first_yaw_loss(teacher, gt, torch.tensor([False, False]), dt_s=0.1).item() == 0.0
