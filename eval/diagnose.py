@@ -7,7 +7,10 @@ Each figure is one failure that issue 10 found in checkpoints whose open-loop lo
   expert drives straight at a steady speed (a planner that starts every plan with a swerve leaves
   the road when only the first 0.1 s of each plan is executed), and the motion head's own first
   yaw rate towards the logged endpoint (teacher forcing): equal to the chosen plan's when the bias
-  is the motion head's, not the scoring's;
+  is the motion head's, not the scoring's; and the gain of the first yaw rate on the ego's current
+  yaw rate (an input: the controls start from it), from which the yaw rate that a replanning ego
+  settles into, bias / (1 - gain): each executed first step becomes the next plan's current yaw
+  rate, so a bias of 0.01 rad/s at a gain of 0.75 is a steady turn of 0.04 rad/s;
 - control change: the chosen plans' mean step-to-step yaw-rate change against the expert's;
 - recovery: the ego put 10 degrees askew or 1 m aside (planner.recovery bends its history); the
   chosen plan's heading error and lateral offset from the logged path after 3 s; and the same
@@ -43,6 +46,8 @@ import numpy as np
 STRAIGHT_RAD = 0.02
 """A logged future whose heading changes less than this, with the ego's yaw rate below it, is straight."""
 STEADY_MPS2 = 0.3
+YAW_GAIN_PROBE_RADPS = 0.05
+"""The current yaw rate added to measure the first step's gain on it (a slow lane change's)."""
 RECOVERY_ROTATION_RAD = math.radians(10.0)
 RECOVERY_OFFSET_M = 1.0
 RECOVERY_MIN_SPEED_MPS = 3.0
@@ -109,6 +114,23 @@ def _reachable(target_x: np.ndarray, speed_mps: float, horizon_s: float, limits)
     return (target_x >= near) & (target_x <= far)
 
 
+def _probed_first_yaw(model, sv, now: np.ndarray, logged_end) -> float:
+    """The chosen plan's first yaw rate in scene ``sv`` with the ego's current yaw rate raised by
+    ``YAW_GAIN_PROBE_RADPS`` (the history vectors unchanged)."""
+    import torch
+
+    from planner.dataset import collate_inputs
+    from planner.scene import DT_S
+    from planner.vectorize import states_to_map_frame
+
+    probed = replace(sv, ego_yaw_rate_radps=sv.ego_yaw_rate_radps + YAW_GAIN_PROBE_RADPS)
+    with torch.inference_mode():
+        out = model(collate_inputs([probed]), gt_target=logged_end)
+    keep = out.candidate_mask[0].numpy()
+    traj = states_to_map_frame(out.trajectories[0].double().numpy()[keep], sv.ego_pose)
+    return _first_controls(traj[int(np.argmax(out.probabilities[0].numpy()[keep]))], now, DT_S)[0]
+
+
 def _drive(planner, ls, ego_history: np.ndarray, scenario, recording) -> np.ndarray:
     """The ego's states (horizon, 4) as it drives the logged step's horizon from ``ego_history``
     (H, 4): each step a plan on the logged agents with the ego's own past, and a move to its first
@@ -145,7 +167,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
 
     cfg = replace(data_config, recovery=replace(data_config.recovery, fraction=0.0))
     acc: dict[str, list[float]] = {k: [] for k in (
-        "first_yaw", "teacher_yaw", "first_accel", "plan_change", "expert_change", "departs", "reward_top", "gap", "c",
+        "first_yaw", "yaw_gain", "teacher_yaw", "first_accel", "plan_change", "expert_change", "departs", "reward_top", "gap", "c",
         "violating", *(f"{w}_{e}" for w in ("rec", "loop", "rec_floor", "loop_floor", "rec_resid", "loop_resid")
                        for e in ("heading", "offset", "signed_offset")))}
     limits = planner.model.config.limits
@@ -185,6 +207,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
             if turn < STRAIGHT_RAD and ego_yaw_rate < STRAIGHT_RAD and steady and now[3] > 1.0:
                 yaw, accel = _first_controls(chosen, now, DT_S)
                 acc["first_yaw"].append(yaw)
+                acc["yaw_gain"].append((_probed_first_yaw(planner.model, sv, now, logged_end) - yaw) / YAW_GAIN_PROBE_RADPS)
                 acc["teacher_yaw"].append(float(out.teacher_trajectory[0, 0, 2]) / DT_S)
                 acc["first_accel"].append(accel)
                 acc["plan_change"].append(_yaw_rate_change(chosen, now, DT_S))
@@ -213,11 +236,14 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
         return float(np.mean(f(np.asarray(acc[k])))) if acc[k] else float("nan")
 
     expert_change = mean("expert_change")
+    gain = mean("yaw_gain")
     return {
         "straight_scenes": float(len(acc["first_yaw"])),
         "first_yaw_rate_bias_radps": mean("first_yaw"),
         "first_yaw_rate_abs_radps": mean("first_yaw", np.abs),
         "teacher_first_yaw_rate_bias_radps": mean("teacher_yaw"),
+        "first_yaw_rate_gain": gain,
+        "first_yaw_rate_fixed_point_radps": mean("first_yaw") / (1.0 - gain) if gain < 1 else float("nan"),
         "first_accel_bias_mps2": mean("first_accel"),
         "yaw_rate_change_radps": mean("plan_change"),
         "expert_yaw_rate_change_radps": expert_change,

@@ -80,6 +80,9 @@ def test_every_logged_figure_is_measured_on_the_tiny_recording(tmp_path, tiny_re
     assert quick["recovery_plans"] == 0 and math.isnan(quick["recovery_offset_m"])
     assert quick["first_yaw_rate_bias_radps"] == figures["first_yaw_rate_bias_radps"]
     assert math.isfinite(figures["teacher_first_yaw_rate_bias_radps"])
+    gain = figures["first_yaw_rate_gain"]
+    assert math.isfinite(gain) and figures["first_yaw_rate_fixed_point_radps"] == pytest.approx(
+        figures["first_yaw_rate_bias_radps"] / (1 - gain))
 
 
 @pytest.mark.sumo
