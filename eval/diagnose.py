@@ -22,6 +22,10 @@ Each figure is one failure that issue 10 found in checkpoints whose open-loop lo
   the perturbed plan's (or drive's) errors from the unperturbed one: what the perturbation leaves;
   and the floor drive's mean signed offset (left positive): a drift to one side in every scene is
   a handed bias of the checkpoint, not the humans' own lines;
+- turn follow-through: where the expert turns, the heading change of the first plan over 3 s and
+  of 3 s of driving (a plan every 0.1 s, as in the recovery drives), each as a share of the
+  expert's: a planner whose every new plan restarts its turn from the yaw rate the car has now puts
+  the turn off, drives wide and leaves the road although each plan turns enough;
 - departure: at standstill where the log departs, the share of chosen plans that move 1 m;
 - reward top: the share of scenes where argmax r is the candidate nearest the log (min ADE);
 - endpoint gap: how far the motion candidates end from targets the vehicle can reach in the horizon;
@@ -46,6 +50,8 @@ import numpy as np
 STRAIGHT_RAD = 0.02
 """A logged future whose heading changes less than this, with the ego's yaw rate below it, is straight."""
 STEADY_MPS2 = 0.3
+TURN_RAD = 0.3
+"""A logged future whose heading changes by more than this in 3 s is a turn."""
 YAW_GAIN_PROBE_RADPS = 0.05
 """The current yaw rate added to measure the first step's gain on it (a slow lane change's)."""
 RECOVERY_ROTATION_RAD = math.radians(10.0)
@@ -82,6 +88,11 @@ def _yaw_rate_change(traj: np.ndarray, now: np.ndarray, dt_s: float) -> float:
     """Mean |step-to-step change| of the yaw rate along a trajectory (T, 4) from ``now``."""
     headings = np.unwrap(np.concatenate([[now[2]], traj[:, 2]]))
     return float(np.abs(np.diff(np.diff(headings) / dt_s)).mean())
+
+
+def _heading_change(traj: np.ndarray, now: np.ndarray) -> float:
+    """Heading change (rad, left positive) from state ``now`` to the end of a trajectory (T, 4)."""
+    return float(np.unwrap(np.concatenate([[now[2]], traj[:, 2]]))[-1] - now[2])
 
 
 def _path_errors(traj_end: np.ndarray, path: np.ndarray) -> tuple[float, float]:
@@ -168,7 +179,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
     cfg = replace(data_config, recovery=replace(data_config.recovery, fraction=0.0))
     acc: dict[str, list[float]] = {k: [] for k in (
         "first_yaw", "yaw_gain", "teacher_yaw", "first_accel", "plan_change", "expert_change", "departs", "reward_top", "gap", "c",
-        "violating", *(f"{w}_{e}" for w in ("rec", "loop", "rec_floor", "loop_floor", "rec_resid", "loop_resid")
+        "violating", "turn_expert", "turn_planned", "turn_driven", *(f"{w}_{e}" for w in ("rec", "loop", "rec_floor", "loop_floor", "rec_resid", "loop_resid")
                        for e in ("heading", "offset", "signed_offset")))}
     limits = planner.model.config.limits
     horizon_s = cfg.vectorize.horizon_s
@@ -202,7 +213,8 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
             acc["c"] += out.constraints[0].numpy()[keep].tolist()
             acc["violating"] += v.any.astype(float).tolist()
             ego_yaw_rate = abs(sv.ego_yaw_rate_radps)
-            turn = abs(float(np.unwrap(np.concatenate([[now[2]], future[:, 2]]))[-1] - now[2]))
+            expert_turn = _heading_change(future, now)
+            turn = abs(expert_turn)
             steady = abs(future[-1, 3] - now[3]) / horizon_s < STEADY_MPS2
             if turn < STRAIGHT_RAD and ego_yaw_rate < STRAIGHT_RAD and steady and now[3] > 1.0:
                 yaw, accel = _first_controls(chosen, now, DT_S)
@@ -228,6 +240,13 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
                         drive = _drive(planner, ls, states[e], sc, rec)
                         _add_errors(acc, "loop", drive[-1], future)
                         _add_errors(acc, "loop_resid", drive[-1], drive0)
+            if recovery and turn > TURN_RAD and now[3] >= RECOVERY_MIN_SPEED_MPS:
+                side = math.copysign(1.0, expert_turn)
+                plan0 = planner.plan(scene).trajectory
+                drive0 = _drive(planner, ls, ls.history.states[e], sc, rec)
+                acc["turn_expert"].append(turn)
+                acc["turn_planned"].append(side * _heading_change(plan0, now))
+                acc["turn_driven"].append(side * _heading_change(drive0, now))
             moved_log = np.linalg.norm(future[-1, :2] - now[:2])
             if now[3] < 0.5 and moved_log >= DEPARTURE_MOVE_M:
                 acc["departs"].append(float(np.linalg.norm(chosen[-1, :2] - now[:2]) >= DEPARTURE_MOVE_M))
@@ -261,6 +280,9 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
         "closed_loop_recovery_floor_signed_offset_m": mean("loop_floor_signed_offset"),
         "closed_loop_recovery_residual_heading_deg": mean("loop_resid_heading"),
         "closed_loop_recovery_residual_offset_m": mean("loop_resid_offset"),
+        "turn_scenes": float(len(acc["turn_expert"])),
+        "turn_planned_share": mean("turn_planned") / mean("turn_expert") if acc["turn_expert"] else float("nan"),
+        "turn_driven_share": mean("turn_driven") / mean("turn_expert") if acc["turn_expert"] else float("nan"),
         "departure_scenes": float(len(acc["departs"])),
         "departure_rate": mean("departs"),
         "reward_top_is_nearest": mean("reward_top"),
