@@ -73,7 +73,7 @@ SIZE_SCALE_M = 5.0
 ACCEL_SCALE_MPS2 = 3.0
 SCORE_CONTEXTS = ("scene", "attention")
 LEGACY_CONFIG = {"control_basis": 0, "basis_from_controls": True, "state_input": False, "filter_from_ego_controls": False, "duplicate_m": 0.0,
-                 "score_context": "scene", "gap_features": False}
+                 "score_context": "scene", "gap_features": False, "smoothing_tau_s": SMOOTHING_TAU_S}
 """What checkpoints written before these fields existed were trained with."""
 
 
@@ -90,7 +90,10 @@ class ModelConfig:
     nms_threshold_m: float = 1.0
     node_completion: bool = False
     node_mask_fraction: float = 0.15  # VectorNet does not say; BERT's masking rate
-    smoothing_tau_s: float = SMOOTHING_TAU_S
+    # The paper's control low-pass (SMOOTHING_TAU_S) on top of the basis made each new plan start
+    # its turn again from the control the car has now, so the car turned late and left the road on
+    # inD (docs/results.md, ninth round); the Bernstein basis is smooth on its own.
+    smoothing_tau_s: float = 0.0
     control_basis: int = 5  # degree of the Bernstein polynomials the controls are made of; 0: one output per step
     basis_from_controls: bool = True  # the polynomials start at the ego's current controls (False: all coefficients free)
     state_input: bool = True  # the motion head sees the ego's speed, acceleration and yaw rate

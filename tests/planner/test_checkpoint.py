@@ -3,6 +3,7 @@ import torch
 
 from planner.checkpoint import load_checkpoint, planner_payload, release_checkpoint, save_checkpoint
 from planner.dataset import DataConfig
+from planner.kinematics import SMOOTHING_TAU_S
 from planner.model import ConstraintPlanner, ModelConfig
 from sumo_scenarios.errors import DataError
 
@@ -75,4 +76,5 @@ def test_a_checkpoint_without_fields_that_have_defaults_loads(tmp_path):
     payload = planner_payload(ConstraintPlanner(ModelConfig(hidden=8)), "baseline", DataConfig())
     del payload["model_config"]["smoothing_tau_s"], payload["data_config"]["vectorize"]["branch_length_m"]
     ck = load_checkpoint(save_checkpoint(tmp_path / "old.pt", payload))
-    assert ModelConfig.from_dict(ck["model_config"]) == ModelConfig(hidden=8)
+    # A checkpoint from before the field trained with the paper's filter.
+    assert ModelConfig.from_dict(ck["model_config"]) == ModelConfig(hidden=8, smoothing_tau_s=SMOOTHING_TAU_S)

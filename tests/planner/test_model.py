@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from planner.dataset import collate_inputs
+from planner.kinematics import SMOOTHING_TAU_S
 from planner.labels import LabelKinds, constraint_labels
 from planner.losses import LossWeights, total_loss
 from planner.model import (
@@ -155,7 +156,7 @@ def test_free_basis_lets_a_plan_leave_the_current_yaw_rate_at_once(scenes):
     # basis_from_controls=False: every coefficient is the network's, so the first applied yaw rate
     # is the filter's first step from the current one towards the network's first coefficient.
     torch.manual_seed(0)
-    model = ConstraintPlanner(ModelConfig(basis_from_controls=False)).eval()
+    model = ConstraintPlanner(ModelConfig(basis_from_controls=False, smoothing_tau_s=SMOOTHING_TAU_S)).eval()
     assert model.motion_head[-1].out_features == 2 * 6
     with torch.no_grad():
         model.motion_head[-1].weight.zero_()

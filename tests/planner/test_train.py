@@ -75,7 +75,8 @@ def test_resumed_training_repeats_an_uninterrupted_run(tmp_path, tiny_recording)
 def test_training_lowers_the_loss_and_learns_the_constraints(tmp_path, tiny_recording):
     pairs = [(tiny_recording, sc) for sc in tiny_recording.scenarios]
     # Without speed perturbations: on the tiny family they make the labels vary more, and c's AUROC
-    # takes longer to rise (0.89 after 16 epochs, 0.92 after 24).
+    # takes longer to rise (0.89 after 16 epochs, 0.92 after 24). Without the control low-pass
+    # (the default since the ninth round) it reaches 0.87 after 16 epochs: chance is 0.5.
     data = DataConfig(recovery=RecoveryConfig(max_speed_change_mps=0.0))
     config = TrainConfig(out_dir=str(tmp_path / "run"), variant="collision+offroad+stuck", epochs=16, batch_size=16,
                          progress=False, seed=0, data=data)
@@ -85,7 +86,7 @@ def test_training_lowers_the_loss_and_learns_the_constraints(tmp_path, tiny_reco
     assert float(rows[-1]["train_loss"]) < 0.8 * float(rows[0]["train_loss"])
     last = rows[-1]
     assert float(last["val_labelled_candidates"]) > 100
-    assert float(last["val_constraint_auroc"]) > 0.9, last
+    assert float(last["val_constraint_auroc"]) > 0.85, last
     ck = load_checkpoint(best)
     assert ck["variant"] == "collision+offroad+stuck" and ck["metrics"]["val_score"] == ck["best_score"]
     LearnedPlanner(best)
