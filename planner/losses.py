@@ -47,8 +47,9 @@ HEADING_M_PER_RAD = 5.0
 YAW_RATE_CHANGE_SCALE_S = 10.0
 """A yaw-rate change of 0.1 rad/s per step weighs like an acceleration change of 1 m/s^2."""
 FIRST_YAW_SCALE_S = 100.0
-"""The first yaw term's unit is 0.01 rad/s: a bias of that size, which leaves a lane within about
-10 s, sits at the Huber loss's bend, so its gradient is not a hundredth of the other terms'."""
+"""The first yaw term's unit is 0.01 rad/s, so a bias of that size (it leaves a lane within about
+10 s) sits at the Huber loss's bend and pulls with a full gradient; in units of 0.1 rad/s it sat
+deep in the quadratic part and pulled with a tenth of it."""
 
 
 @dataclass(frozen=True)
@@ -206,8 +207,8 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
     the ground truth in the ego frame and ``labels`` (B, N) the constraint labels of the candidates
     (None: the variant trains no constraint head); ``balanced_constraint`` for the ``all`` labels.
     ``imitation=False`` leaves out every term that imitates ``gt`` (on-policy samples: only the
-    constraint and node completion, which need no expert); ``logged`` (B,) marks the scenes that
-    are not recovery perturbations (None: all are).
+    constraint and node completion, which need no expert); ``logged`` (B,) marks the log's own
+    samples, not recovery perturbations or obstacle copies (None: all are).
     """
     if not imitation:
         return _add_unsupervised(out.rewards.new_zeros(()), {}, out, labels, weights, balanced_constraint)
