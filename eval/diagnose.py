@@ -26,7 +26,9 @@ Each figure is one failure that issue 10 found in checkpoints whose open-loop lo
   of 3 s of driving (a plan every 0.1 s, as in the recovery drives), each as a share of the
   expert's: a planner whose every new plan restarts its turn from the yaw rate the car has now puts
   the turn off, drives wide and leaves the road although each plan turns enough;
-- departure: at standstill where the log departs, the share of chosen plans that move 1 m;
+- departure: at standstill where the log departs, the share of chosen plans that move 1 m, and the
+  share of 3 s drives (as in the recovery drives) that do: a plan that creeps off from rest moves
+  the car by almost nothing in its first 0.1 s, and the next plan starts from rest again;
 - reward top: the share of scenes where argmax r is the candidate nearest the log (min ADE);
 - endpoint gap: how far the motion candidates end from targets the vehicle can reach in the horizon;
 - constraint AUROC: how well 1 - c ranks violators (collision, off-road, stuck) first, on logged
@@ -179,7 +181,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
     cfg = replace(data_config, recovery=replace(data_config.recovery, fraction=0.0))
     acc: dict[str, list[float]] = {k: [] for k in (
         "first_yaw", "yaw_gain", "teacher_yaw", "first_accel", "plan_change", "expert_change", "departs", "reward_top", "gap", "c",
-        "violating", "turn_expert", "turn_planned", "turn_driven", *(f"{w}_{e}" for w in ("rec", "loop", "rec_floor", "loop_floor", "rec_resid", "loop_resid")
+        "violating", "departs_driven", "turn_expert", "turn_planned", "turn_driven", *(f"{w}_{e}" for w in ("rec", "loop", "rec_floor", "loop_floor", "rec_resid", "loop_resid")
                        for e in ("heading", "offset", "signed_offset")))}
     limits = planner.model.config.limits
     horizon_s = cfg.vectorize.horizon_s
@@ -250,6 +252,9 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
             moved_log = np.linalg.norm(future[-1, :2] - now[:2])
             if now[3] < 0.5 and moved_log >= DEPARTURE_MOVE_M:
                 acc["departs"].append(float(np.linalg.norm(chosen[-1, :2] - now[:2]) >= DEPARTURE_MOVE_M))
+                if recovery:
+                    drive = _drive(planner, ls, ls.history.states[e], sc, rec)
+                    acc["departs_driven"].append(float(np.linalg.norm(drive[-1, :2] - now[:2]) >= DEPARTURE_MOVE_M))
 
     def mean(k, f=lambda x: x):
         return float(np.mean(f(np.asarray(acc[k])))) if acc[k] else float("nan")
@@ -285,6 +290,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
         "turn_driven_share": mean("turn_driven") / mean("turn_expert") if acc["turn_expert"] else float("nan"),
         "departure_scenes": float(len(acc["departs"])),
         "departure_rate": mean("departs"),
+        "closed_loop_departure_rate": mean("departs_driven"),
         "reward_top_is_nearest": mean("reward_top"),
         "endpoint_gap_m": mean("gap"),
         "constraint_auroc_logged": auroc(1.0 - np.asarray(acc["c"]), np.asarray(acc["violating"], dtype=np.int64)),

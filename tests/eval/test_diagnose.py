@@ -79,6 +79,8 @@ def test_every_logged_figure_is_measured_on_the_tiny_recording(tmp_path, tiny_re
     quick = logged_figures(planner, [(tiny_recording, sc) for sc in tiny_recording.scenarios[:3]], sparse, recovery=False)
     assert quick["recovery_plans"] == 0 and math.isnan(quick["recovery_offset_m"])
     assert quick["turn_scenes"] == 0 and math.isnan(quick["turn_driven_share"])
+    assert math.isnan(quick["closed_loop_departure_rate"])
+    assert math.isnan(figures["closed_loop_departure_rate"]) == (figures["departure_scenes"] == 0)
     assert math.isnan(figures["turn_driven_share"]) == (figures["turn_scenes"] == 0)
     assert quick["first_yaw_rate_bias_radps"] == figures["first_yaw_rate_bias_radps"]
     assert math.isfinite(figures["teacher_first_yaw_rate_bias_radps"])
