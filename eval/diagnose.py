@@ -134,14 +134,21 @@ def _probed_first_yaw(model, sv, now: np.ndarray, logged_end) -> float:
 
     from planner.dataset import collate_inputs
     from planner.scene import DT_S
-    from planner.vectorize import states_to_map_frame
 
     probed = replace(sv, ego_yaw_rate_radps=sv.ego_yaw_rate_radps + YAW_GAIN_PROBE_RADPS)
     with torch.inference_mode():
         out = model(collate_inputs([probed]), gt_target=logged_end)
+    return _first_controls(_candidates(out, sv)[2], now, DT_S)[0]
+
+
+def _candidates(out, sv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Of a one-scene model output for scene ``sv``: the unmasked candidates (N,), their trajectories
+    in the map frame (K, T, 4) and the chosen one (T, 4), argmax P."""
+    from planner.vectorize import states_to_map_frame
+
     keep = out.candidate_mask[0].numpy()
     traj = states_to_map_frame(out.trajectories[0].double().numpy()[keep], sv.ego_pose)
-    return _first_controls(traj[int(np.argmax(out.probabilities[0].numpy()[keep]))], now, DT_S)[0]
+    return keep, traj, traj[int(np.argmax(out.probabilities[0].numpy()[keep]))]
 
 
 def _drive(planner, ls, ego_history: np.ndarray, scenario, recording) -> np.ndarray:
@@ -176,7 +183,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
     from planner.recovery import perturb_history
     from planner.scene import DT_S, StateHistory, build_scene
     from planner.train import auroc
-    from planner.vectorize import states_to_map_frame, to_ego_frame, vectorize
+    from planner.vectorize import to_ego_frame, vectorize
 
     cfg = replace(data_config, recovery=replace(data_config.recovery, fraction=0.0))
     acc: dict[str, list[float]] = {k: [] for k in (
@@ -195,10 +202,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
             logged_end = torch.as_tensor(to_ego_frame(future[-1:, :2], sv.ego_pose), dtype=torch.float32)
             with torch.inference_mode():
                 out = planner.model(collate_inputs([sv]), gt_target=logged_end)
-            keep = out.candidate_mask[0].numpy()
-            traj = states_to_map_frame(out.trajectories[0].double().numpy()[keep], sv.ego_pose)
-            probs = out.probabilities[0].numpy()[keep]
-            chosen = traj[int(np.argmax(probs))]
+            keep, traj, chosen = _candidates(out, sv)
             rewards = out.rewards[0].numpy()[keep]
             ade = np.linalg.norm(traj[..., :2] - future[None, :, :2], axis=-1).mean(-1)
             acc["reward_top"].append(float(int(np.argmax(rewards)) == int(np.argmin(ade))))
