@@ -1,4 +1,4 @@
-"""`conplan train`, `export-checkpoint` and `diagnose`: the learned planner's commands."""
+"""`conplan train`, `revalidate`, `export-checkpoint` and `diagnose`: the learned planner's commands."""
 
 from __future__ import annotations
 
@@ -67,6 +67,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
         closed_loop = ClosedLoopValidation(args.closed_loop, workers=args.closed_loop_workers, cache=args.cache)
     best = train_from_cli(args.variant, args.seed, args.data, args.epochs, args.out, closed_loop, **overrides)
+    print(f"best checkpoint: {best}")
+    return 0
+
+
+def _cmd_revalidate(args: argparse.Namespace) -> int:
+    from eval.closed_loop_validation import ClosedLoopValidation
+    from planner.train import revalidate
+
+    best = revalidate(args.run, ClosedLoopValidation(args.closed_loop, workers=args.closed_loop_workers, cache=args.cache))
     print(f"best checkpoint: {best}")
     return 0
 
@@ -201,6 +210,13 @@ def register(sub) -> None:
     train.add_argument("--resume", type=cli_args.existing_file, default=None, help="a last.pt to continue from")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(func=_cmd_train)
+
+    reval = sub.add_parser("revalidate", help="drive a run's epoch checkpoints again and choose its best.pt anew")
+    reval.add_argument("run", type=Path, help="a training run's folder (its epoch-*.pt)")
+    reval.add_argument("--closed-loop", default=DEFAULT_SCENARIOS, metavar="SELECTION",
+                       help=f"validation scenarios the checkpoints drive (default {DEFAULT_SCENARIOS})")
+    reval.add_argument("--closed-loop-workers", type=cli_args.at_least(1), default=2)
+    reval.set_defaults(func=_cmd_revalidate)
 
     diag = sub.add_parser("diagnose", help="the figures that tell whether a checkpoint can drive (docs/planner.md)")
     diag.add_argument("--checkpoint", type=cli_args.existing_file, action="append", default=[],

@@ -28,7 +28,8 @@ Each figure is one failure that issue 10 found in checkpoints whose open-loop lo
   the turn off, drives wide and leaves the road although each plan turns enough;
 - departure: at standstill where the log departs, the share of chosen plans that move 1 m, and the
   share of 3 s drives (as in the recovery drives) that do: a plan that creeps off from rest moves
-  the car by almost nothing in its first 0.1 s, and the next plan starts from rest again;
+  the car by almost nothing in its first 0.1 s, and the next plan starts from rest again (the
+  drives move the ego as the planner hands it over: through the learned planner's speed tracker);
 - reward top: the share of scenes where argmax r is the candidate nearest the log (min ADE);
 - endpoint gap: how far the motion candidates end from targets the vehicle can reach in the horizon;
 - constraint AUROC: how well 1 - c ranks violators (collision, off-road, stuck) first, on logged
@@ -153,8 +154,8 @@ def _candidates(out, sv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _drive(planner, ls, ego_history: np.ndarray, scenario, recording) -> np.ndarray:
     """The ego's states (horizon, 4) as it drives the logged step's horizon from ``ego_history``
-    (H, 4): each step a plan on the logged agents with the ego's own past, and a move to its first
-    state."""
+    (H, 4): each step a plan on the logged agents with the ego's own past, and a move to the first
+    state of what the planner hands over (``Plan.trajectory``), as the bridge moves it."""
     from planner.scene import build_scene, history_from_tracks
 
     past = np.array(ego_history, dtype=float, copy=True)

@@ -14,6 +14,7 @@ from planner.dataset import DataConfig, collate_inputs
 from planner.model import ConstraintPlanner, ModelConfig
 from planner.plan import Plan
 from planner.scene import Scene
+from planner.tracking import TRACK_LOOKAHEAD_S, tracked_trajectory
 from planner.variants import uses_constraint
 from planner.vectorize import (
     map_features,
@@ -36,11 +37,14 @@ class LearnedPlanner:
     name = "learned"
 
     def __init__(self, checkpoint: str | Path, device: str = "cpu", num_targets: int | None = None,
-                 branch_targets: bool = False, constraint_power: float = 1.0, follow_candidate: bool | None = None):
+                 branch_targets: bool = False, constraint_power: float = 1.0, follow_candidate: bool | None = None,
+                 track_lookahead_s: float = TRACK_LOOKAHEAD_S):
         """``num_targets`` overrides the checkpoint's candidate count M (no weight depends on it);
         ``constraint_power`` k chooses by c^k e^r (the paper's c e^r: k = 1); ``follow_candidate``
         adds (True) or drops (False) the route-following candidate of planner.stops whatever the
-        checkpoint was trained with (None: as trained).
+        checkpoint was trained with (None: as trained); ``track_lookahead_s`` is the speed tracker's
+        lookahead (planner.tracking: the ego is handed the chosen plan as the tracker drives it; 0
+        hands it the chosen plan itself).
         Targets lie on the ego's route only: a planner is given its route, and with the targets on
         the lanes that branch off it too (``branch_targets=True``, as in training, where they are
         the target classifier's negatives, and as TNT samples them) it took wrong exits at
@@ -51,6 +55,9 @@ class LearnedPlanner:
         if not constraint_power >= 0:
             raise ValueError(f"constraint_power must be at least 0, got {constraint_power}")
         self.constraint_power = float(constraint_power)
+        if not track_lookahead_s >= 0:
+            raise ValueError(f"track_lookahead_s must be at least 0, got {track_lookahead_s}")
+        self.track_lookahead_s = float(track_lookahead_s)
         torch.set_num_threads(1)
         ck = load_checkpoint(checkpoint)
         self.checkpoint = Path(checkpoint)
@@ -90,6 +97,10 @@ class LearnedPlanner:
             rewards = out.rewards[0, keep].double().cpu().numpy()
             constraints = out.constraints[0, keep].double().cpu().numpy()
             attention = out.attention[0, : sv.num_polylines].double().cpu().numpy()
-        return Plan.from_scores(states_to_map_frame(traj, sv.ego_pose), rewards, constraints, self.constraint_power,
-                                attention=np.asarray(attention), attention_ids=sv.polyline_ids,
-                                planning_time_s=time.perf_counter() - t0)
+        plan = Plan.from_scores(states_to_map_frame(traj, sv.ego_pose), rewards, constraints, self.constraint_power,
+                                attention=np.asarray(attention), attention_ids=sv.polyline_ids)
+        executed = None
+        if self.track_lookahead_s > 0:
+            executed = tracked_trajectory(plan.trajectory, scene.ego_now, scene.dt_s, self.track_lookahead_s,
+                                          self.model.config.limits)
+        return replace(plan, executed=executed, planning_time_s=time.perf_counter() - t0)

@@ -7,7 +7,7 @@ r preferred as safe while it left the road (issue 10: seed 2's off-road episodes
 off-road labels need no expert: they come from the map and the other agents' logged futures, so c
 can be taught on any state. After chosen epochs the current model drives every training scenario
 for ``drive_s`` from its start under log replay (the others follow their logs; the ego moves along
-the first step of each plan, as the bridge moves it, with targets on its route, as the learned
+the first step of each plan as the learned planner hands it to the bridge (planner.tracking), with targets on its route, as the learned
 planner draws them), and every ``sample_every_s`` the scene becomes a sample that trains c alone
 (DAgger, Ross et al. 2011, for the constraint head only: no expert drove those states, so the
 imitation terms never see them). The samples of every collection are kept (DAgger's aggregation)
@@ -38,6 +38,7 @@ from planner.dataset import (
 from planner.labels import SAFE, VIOLATING, LabelKinds, constraint_labels
 from planner.model import ConstraintPlanner
 from planner.scene import DT_S, Scene, StateHistory, build_scene, history_from_tracks
+from planner.tracking import TRACK_LOOKAHEAD_S, tracked_trajectory
 from planner.vectorize import SceneVectors, states_to_map_frame, trajectory_to_ego_frame, vectorize
 from sumo_scenarios.geometry import boxes_offroad, boxes_overlap
 from sumo_scenarios.recording import Recording, Scenario
@@ -56,10 +57,11 @@ class OnPolicyConfig:
     sample_every_s: float = 0.5
     drive_s: float = 8.0  # each scenario is driven this long from its start (an inD scenario's length)
     stop_outside_m: float = 1.0  # a rollout ends once a corner of the ego box is this far off the map
+    track_lookahead_s: float = TRACK_LOOKAHEAD_S  # the ego moves as the learned planner hands it (planner.tracking)
 
     def __post_init__(self):
         if any(e < 1 for e in self.epochs) or not 0.0 <= self.share <= 4.0 or not self.sample_every_s > 0 \
-                or not self.drive_s > 0 or not self.stop_outside_m > 0:
+                or not self.drive_s > 0 or not self.stop_outside_m > 0 or not self.track_lookahead_s >= 0:
             raise ValueError(f"bad OnPolicyConfig: {self}")
 
     def collects_after(self, epoch: int) -> bool:
@@ -153,7 +155,9 @@ def collect(model: ConstraintPlanner, pairs: Sequence[tuple[Recording, Scenario]
                         net_index.append(net_paths.index(net))
                         samples.append(sample)
                 chosen = int(out.probabilities[b, keep].argmax())
-                r.past = np.concatenate([r.past[1:], traj[chosen, :1]])
+                moved = tracked_trajectory(traj[chosen], r.past[-1], DT_S, config.track_lookahead_s,
+                                           model.config.limits, first=1)
+                r.past = np.concatenate([r.past[1:], moved])
                 r.past_valid = np.concatenate([r.past_valid[1:], [True]])
                 r.step += 1
         still = []

@@ -18,7 +18,9 @@ class Plan:
 
     ``candidates`` (N, T, 4) holds ``[x_m, y_m, heading_rad, speed_mps]`` at ``t + dt, ..., t + T dt``
     in the map frame. ``probabilities`` are ``c e^r / sum(c e^r)``. ``attention`` (P,) weighs the scene
-    polylines named by ``attention_ids`` (learned planner only).
+    polylines named by ``attention_ids`` (learned planner only). ``executed`` (T, 4), when given, is the
+    motion the planner hands the ego instead of the chosen candidate itself (the learned planner's
+    speed tracker, planner.tracking).
     """
 
     candidates: np.ndarray = field(repr=False)
@@ -29,6 +31,7 @@ class Plan:
     attention: np.ndarray | None = field(default=None, repr=False)
     attention_ids: tuple[str, ...] | None = field(default=None, repr=False)
     planning_time_s: float = 0.0
+    executed: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self):
         n = self.candidates.shape[0]
@@ -39,11 +42,13 @@ class Plan:
                 raise ValueError(f"{name} must have shape ({n},)")
         if not 0 <= self.chosen < n:
             raise ValueError(f"chosen index {self.chosen} outside 0..{n - 1}")
+        if self.executed is not None and self.executed.shape != self.candidates.shape[1:]:
+            raise ValueError(f"executed must have shape {self.candidates.shape[1:]}, got {self.executed.shape}")
 
     @property
     def trajectory(self) -> np.ndarray:
-        """The chosen trajectory (T, 4)."""
-        return self.candidates[self.chosen]
+        """The trajectory (T, 4) the ego is to follow: ``executed``, else the chosen candidate."""
+        return self.candidates[self.chosen] if self.executed is None else self.executed
 
     @staticmethod
     def single(trajectory: np.ndarray) -> Plan:

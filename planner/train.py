@@ -245,6 +245,15 @@ def evaluate(model: ConstraintPlanner, ds: PlannerDataset, kinds: LabelKinds, sc
 
 # ----------------------------------------------------------------------------------- training
 
+def _write_rows(path: Path, rows: list[dict]) -> None:
+    """metrics.csv, rewritten whole: the closed-loop columns appear only on the epochs that drive."""
+    fields = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fields, restval="")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
 class _Logs:
     """CSV (always) and TensorBoard (when the ``tensorboard`` package is installed) epoch logs."""
 
@@ -267,12 +276,7 @@ class _Logs:
     def write(self, epoch: int, row: dict[str, float]) -> None:
         row = {"epoch": epoch, **row}
         self.rows.append(row)
-        # Rewritten whole: the closed-loop columns appear only on the epochs that drive.
-        fields = list(dict.fromkeys(k for r in self.rows for k in r))
-        with open(self.csv_path, "w", newline="") as f:
-            writer = csv.DictWriter(f, fields, restval="")
-            writer.writeheader()
-            writer.writerows(self.rows)
+        _write_rows(self.csv_path, self.rows)
         if self.tb is not None:
             for k, v in row.items():
                 if k != "epoch" and isinstance(v, float) and math.isfinite(v):
@@ -475,6 +479,42 @@ def train(config: TrainConfig, train_data: Sequence[tuple[Recording, Scenario]],
             logs.close()
         torch.set_num_threads(previous_threads)
         torch.use_deterministic_algorithms(previous_deterministic)
+
+
+def revalidate(out_dir: Path, closed_loop: ClosedLoopValidator) -> Path:
+    """Drive every kept epoch checkpoint (``epoch-*.pt``) of a run again and choose its ``best.pt``
+    anew; the path of the new best. For a change to how the planner drives, not to what it learns
+    (issue 10's speed tracker): the run need not be trained again. The epoch files, metrics.csv and
+    the best closed-loop score that a resumed run compares with (last.pt) take the new figures."""
+    out_dir = Path(out_dir)
+    paths = sorted(out_dir.glob("epoch-*.pt"))
+    if not paths:
+        raise DataError(out_dir, "epoch-*.pt", "the epoch checkpoints of a run trained with closed-loop validation")
+    rows, best_state = {}, None
+    for path in paths:
+        state = load_checkpoint(path)
+        figures = closed_loop(path)
+        row = {k: v for k, v in state["metrics"].items() if not k.startswith("closed_loop_")}
+        row.update({f"closed_loop_{k}": float(v) for k, v in figures.items()})
+        state = {**state, "metrics": row}
+        save_checkpoint(path, state)
+        rows[int(state["epoch"])] = row
+        if best_state is None or figures["score"] > best_state["best_closed_loop_score"]:
+            best_state = {**state, "best_closed_loop_score": float(figures["score"])}
+    best_path = out_dir / "best.pt"
+    save_checkpoint(best_path, best_state)
+    last = out_dir / "last.pt"
+    if last.is_file():
+        save_checkpoint(last, {**load_checkpoint(last), "best_closed_loop_score": best_state["best_closed_loop_score"]})
+    csv_path = out_dir / "metrics.csv"
+    if csv_path.is_file():
+        with open(csv_path, newline="") as f:
+            logged = list(csv.DictReader(f))
+        for r in logged:
+            if int(r["epoch"]) in rows:
+                r.update({k: v for k, v in rows[int(r["epoch"])].items() if k.startswith("closed_loop_")})
+        _write_rows(csv_path, logged)
+    return best_path
 
 
 def train_from_cli(variant: str, seed: int, data: str, epochs: int, out_dir: str | Path,

@@ -9,6 +9,7 @@ from planner.model import ConstraintPlanner, ModelConfig
 from planner.plan import Plan
 from planner.scene import build_scene, history_from_log
 from planner.stops import STOP_DECELS_MPS2
+from planner.tracking import tracked_trajectory
 from tests.planner.scenes import make_scene, straight_roadmap
 
 STOPS = len(STOP_DECELS_MPS2) + 1  # planner.stops: behind the first agent, then one per deceleration
@@ -106,3 +107,15 @@ def test_the_follow_candidate_can_be_added_at_inference(tmp_path):
     assert (gap.min(axis=0) < 1e-4).all()
     new = more.candidates[int(np.argmax(gap.min(axis=1)))]
     assert new[-1, 0] - 20.0 > 20.0 and np.abs(new[:, 1] + 1.6).max() < 0.05
+
+
+def test_the_ego_is_handed_the_chosen_plan_as_the_speed_tracker_drives_it(tmp_path):
+    path = checkpoint(tmp_path, "collision+offroad+stuck")
+    scene = make_scene(straight_roadmap(), ego=(20.0, -1.6, 0.0, 0.0))
+    tracked, plain = LearnedPlanner(path).plan(scene), LearnedPlanner(path, track_lookahead_s=0.0).plan(scene)
+    np.testing.assert_array_equal(tracked.candidates, plain.candidates)
+    assert tracked.chosen == plain.chosen and plain.executed is None
+    np.testing.assert_array_equal(plain.trajectory, plain.candidates[plain.chosen])
+    np.testing.assert_allclose(tracked.trajectory, tracked_trajectory(plain.trajectory, scene.ego_now, scene.dt_s))
+    with pytest.raises(ValueError, match="track_lookahead_s"):
+        LearnedPlanner(path, track_lookahead_s=-1.0)

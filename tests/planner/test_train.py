@@ -16,6 +16,7 @@ from planner.train import (
     TrainConfig,
     _check_same_loss,
     auroc,
+    revalidate,
     sample_weights,
     train,
 )
@@ -144,6 +145,17 @@ def test_the_closed_loop_best_epoch_is_best_pt_beside_the_open_loop_best(tmp_pat
     assert [load_checkpoint(p)["metrics"]["closed_loop_score"] for p in kept] == [0.1, 0.6, 0.3]
     rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
     assert [float(r["closed_loop_score"]) for r in rows] == [0.1, 0.6, 0.3]
+    # Driven again (the planner now drives differently): the best is chosen anew, nothing trains.
+    scores = iter([0.2, 0.1, 0.7])
+    assert revalidate(tmp_path / "run", validator) == best
+    assert driven == [0, 1, 2, 0, 1, 2]
+    assert load_checkpoint(best)["epoch"] == 2 and load_checkpoint(best)["best_closed_loop_score"] == 0.7
+    assert load_checkpoint(tmp_path / "run" / "last.pt")["best_closed_loop_score"] == 0.7
+    assert [load_checkpoint(p)["metrics"]["closed_loop_score"] for p in kept] == [0.2, 0.1, 0.7]
+    rows = list(csv.DictReader(open(tmp_path / "run" / "metrics.csv")))
+    assert [float(r["closed_loop_score"]) for r in rows] == [0.2, 0.1, 0.7]
+    with pytest.raises(DataError, match="epoch"):
+        revalidate(tmp_path / "empty", validator)
 
 
 @pytest.mark.sumo

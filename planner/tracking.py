@@ -1,0 +1,52 @@
+"""How the learned planner turns its chosen plan into the motion the ego is handed: a speed tracker.
+
+The bridge moves the ego to its plan's next state, and the learned planner replans every 0.1 s. Its
+plans copy human departures, which ramp the acceleration up from zero over about a second, so the
+first 0.1 s of a plan from rest moves the car by millimetres; the next plan then starts from rest
+again, and the car never gets going (issue 10: on the 10 departure scenes of ``ind:val:15`` the
+chosen plans move 2-3 m in 3 s, the drives that replan every step 0.1 m; docs/results.md, tenth
+round). A tracker that steers towards where the plan's speed is going, as nuPlan's LQR tracker
+follows the planned speed over a horizon of steps, executes what the plan means rather than its
+first instant.
+
+Per step from the ego's current state: the acceleration is the stronger (larger in magnitude) of
+the plan's own acceleration over that step and the one that reaches the plan's speed
+``lookahead_s`` later, so braking is never softer than the plan asks at once; the yaw rate turns
+the heading onto the plan's heading at that step. The result is rolled out through the same
+kinematic bicycle (``step_np``), so it is as feasible as any plan; ``lookahead_s = 0`` returns the
+plan unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.kinematics import DEFAULT_LIMITS, BicycleLimits, step_np
+from planner.vectorize import wrap_angle
+
+TRACK_LOOKAHEAD_S = 1.0
+"""How far ahead the tracker reads the plan's speed: chosen on validation departures and episodes
+(0.5 s still left 60 % of the departure drives short of 1 m; docs/results.md, tenth round)."""
+
+
+def tracked_trajectory(plan: np.ndarray, now: np.ndarray, dt_s: float, lookahead_s: float = TRACK_LOOKAHEAD_S,
+                       limits: BicycleLimits = DEFAULT_LIMITS, first: int | None = None) -> np.ndarray:
+    """The states (T, 4) the tracker drives along ``plan`` (T, 4, map frame, at t + dt, ..., t + T dt)
+    from the ego's state ``now`` (4,); only the first ``first`` of them when given."""
+    plan = np.asarray(plan, dtype=np.float64)
+    if lookahead_s <= 0:
+        return plan[:first]
+    steps = plan.shape[0]
+    ahead = max(1, int(round(lookahead_s / dt_s)))
+    planned_speed = np.concatenate([[float(now[3])], plan[:, 3]])
+    state = np.asarray(now, dtype=np.float64)
+    out = np.empty_like(plan[:first])
+    for i in range(len(out)):
+        own = (planned_speed[i + 1] - planned_speed[i]) / dt_s
+        target = planned_speed[min(i + ahead, steps)]
+        reach = (target - state[3]) / (min(i + ahead, steps) - i) / dt_s
+        accel = reach if own >= 0 and reach > own else own
+        yaw_rate = float(wrap_angle(plan[i, 2] - state[2])) / dt_s
+        state = step_np(state, accel, yaw_rate, dt_s, limits)
+        out[i] = state
+    return out
