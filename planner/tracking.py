@@ -24,9 +24,9 @@ import numpy as np
 from planner.kinematics import DEFAULT_LIMITS, BicycleLimits, step_np
 from planner.vectorize import wrap_angle
 
-TRACK_LOOKAHEAD_S = 1.0
-"""How far ahead the tracker reads the plan's speed: chosen on validation departures and episodes
-(0.5 s still left 60 % of the departure drives short of 1 m; docs/results.md, tenth round)."""
+TRACK_LOOKAHEAD_S = 1.5
+"""How far ahead the tracker reads the plan's speed: the best of 0.5, 1 and 1.5 s on the 60
+validation episodes for two runs (docs/results.md, tenth round)."""
 
 
 def tracked_trajectory(plan: np.ndarray, now: np.ndarray, dt_s: float, lookahead_s: float = TRACK_LOOKAHEAD_S,
