@@ -88,10 +88,21 @@ def yaw_rate_bound(speed_mps, limits: BicycleLimits = DEFAULT_LIMITS, xp=torch):
     return _clip(xp, xp.abs(speed_mps) * limits.yaw_rate_per_speed, 0.0, limits.max_yaw_rate_radps)
 
 
+class _Floats:
+    """The operations ``step`` uses, on Python floats (a tracker steps one state at a time, where
+    even numpy's per-call overhead is most of the cost)."""
+
+    maximum, minimum, abs, cos, sin = max, min, abs, math.cos, math.sin
+
+    @staticmethod
+    def stack(values, axis):
+        return values
+
+
 def _clip(xp, x, lo: float, hi: float):
     """``x`` clipped to [lo, hi]: torch.clamp on tensors, two ufuncs on numpy (np.clip costs 5x more)."""
-    if xp is np:
-        return np.minimum(np.maximum(x, lo), hi)
+    if xp is np or xp is _Floats:
+        return xp.minimum(xp.maximum(x, lo), hi)
     return torch.clamp(x, lo, hi)
 
 
@@ -166,10 +177,11 @@ def step(
 ) -> torch.Tensor:
     """One integration step (see the module docstring) of states (..., 4) under controls (...).
 
-    The arrays must have matching shapes; ``xp`` is their array module (torch or numpy), and only
-    operations that both spell alike are used (besides ``_clip``).
+    The arrays must have matching shapes; ``xp`` is their array module (torch or numpy, or
+    ``_Floats`` for a list of four floats), and only operations that all spell alike are used
+    (besides ``_clip``).
     """
-    x, y, heading, speed = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
+    x, y, heading, speed = state if xp is _Floats else (state[..., 0], state[..., 1], state[..., 2], state[..., 3])
     a = _clip(xp, accel, -limits.max_decel_mps2, limits.max_accel_mps2)
     speed_next = _clip(xp, speed + a * dt_s, 0.0, limits.max_speed_mps)
     speed_mid = 0.5 * (speed + speed_next)
@@ -266,6 +278,13 @@ def step_np(state: np.ndarray, accel: np.ndarray, yaw_rate: np.ndarray, dt_s: fl
     if yaw_rate.shape != batch:
         yaw_rate = np.broadcast_to(yaw_rate, batch)
     return step(state, accel, yaw_rate, dt_s, limits, np)
+
+
+def step_floats(state, accel: float, yaw_rate: float, dt_s: float,
+                limits: BicycleLimits = DEFAULT_LIMITS) -> list[float]:
+    """``step`` on one state of Python floats ``[x, y, heading, speed]``: the same formulas, for
+    callers that step a single vehicle many times (planner.tracking)."""
+    return step([float(v) for v in state], float(accel), float(yaw_rate), dt_s, limits, _Floats)
 
 
 def _tensor(a) -> torch.Tensor:

@@ -13,7 +13,7 @@ Per step from the ego's current state: the acceleration is the stronger (larger 
 the plan's own acceleration over that step and the one that reaches the plan's speed
 ``lookahead_s`` later, so braking is never softer than the plan asks at once; the yaw rate turns
 the heading onto the plan's heading at that step. The result is rolled out through the same
-kinematic bicycle (``step_np``), so it is as feasible as any plan; ``lookahead_s = 0`` returns the
+kinematic bicycle (``step_floats``, the formulas of ``step``), so it is as feasible as any plan; ``lookahead_s = 0`` returns the
 plan unchanged.
 """
 
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.kinematics import DEFAULT_LIMITS, BicycleLimits, step_np
+from planner.kinematics import DEFAULT_LIMITS, BicycleLimits, step_floats
 from planner.vectorize import wrap_angle
 
 TRACK_LOOKAHEAD_S = 1.5
@@ -38,15 +38,16 @@ def tracked_trajectory(plan: np.ndarray, now: np.ndarray, dt_s: float, lookahead
         return plan[:first]
     steps = plan.shape[0]
     ahead = max(1, int(round(lookahead_s / dt_s)))
-    planned_speed = np.concatenate([[float(now[3])], plan[:, 3]])
-    state = np.asarray(now, dtype=np.float64)
-    out = np.empty_like(plan[:first])
-    for i in range(len(out)):
+    planned_speed = [float(now[3]), *plan[:, 3].tolist()]
+    headings = plan[:, 2].tolist()
+    state = [float(v) for v in now]
+    out = []
+    for i in range(steps if first is None else min(first, steps)):
         own = (planned_speed[i + 1] - planned_speed[i]) / dt_s
-        target = planned_speed[min(i + ahead, steps)]
-        reach = (target - state[3]) / (min(i + ahead, steps) - i) / dt_s
+        k = min(i + ahead, steps)
+        reach = (planned_speed[k] - state[3]) / ((k - i) * dt_s)
         accel = reach if own >= 0 and reach > own else own
-        yaw_rate = float(wrap_angle(plan[i, 2] - state[2])) / dt_s
-        state = step_np(state, accel, yaw_rate, dt_s, limits)
-        out[i] = state
-    return out
+        yaw_rate = float(wrap_angle(headings[i] - state[2])) / dt_s
+        state = step_floats(state, accel, yaw_rate, dt_s, limits)
+        out.append(state)
+    return np.array(out, dtype=np.float64).reshape(-1, 4)

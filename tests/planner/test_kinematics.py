@@ -11,6 +11,7 @@ from planner.kinematics import (
     rollout_np,
     rollout_with_controls,
     smooth_controls,
+    step_floats,
     step_np,
 )
 
@@ -185,3 +186,11 @@ def test_the_filter_built_while_planning_serves_training_too():
     smooth_controls(controls, 0.1, 0.3).sum().backward()
     assert controls.grad is not None
     torch.testing.assert_close(planned, torch.ones(2, 17))  # a constant passes the filter unchanged
+
+
+def test_step_on_floats_is_step_on_arrays():
+    # Inside the limits, past the acceleration limit, into standstill, and past the steering bound.
+    for state, accel, yaw_rate in (([1.0, 2.0, 0.3, 5.0], 1.2, 0.4), ([0.0, 0.0, -3.0, 2.0], 9.0, -2.0),
+                                   ([0.0, 0.0, 0.0, 0.2], -6.0, 1.0), ([5.0, -1.0, 3.1, 1.0], 0.0, 0.9)):
+        np.testing.assert_allclose(step_floats(state, accel, yaw_rate, 0.1),
+                                   step_np(np.array(state), accel, yaw_rate, 0.1), rtol=1e-12, atol=1e-12)
