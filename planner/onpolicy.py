@@ -7,8 +7,8 @@ r preferred as safe while it left the road (issue 10: seed 2's off-road episodes
 off-road labels need no expert: they come from the map and the other agents' logged futures, so c
 can be taught on any state. After chosen epochs the current model drives every training scenario
 for ``drive_s`` from its start under log replay (the others follow their logs; the ego moves along
-the first step of each plan as the learned planner hands it to the bridge (planner.tracking), with targets on its route, as the learned
-planner draws them), and every ``sample_every_s`` the scene becomes a sample that trains c alone
+the first step of each plan as the learned planner hands it to the bridge, through its speed
+tracker, with targets on its route, as the learned planner draws them), and every ``sample_every_s`` the scene becomes a sample that trains c alone
 (DAgger, Ross et al. 2011, for the constraint head only: no expert drove those states, so the
 imitation terms never see them). The samples of every collection are kept (DAgger's aggregation)
 and drawn beside the logged ones.

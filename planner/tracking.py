@@ -3,18 +3,18 @@
 The bridge moves the ego to its plan's next state, and the learned planner replans every 0.1 s. Its
 plans copy human departures, which ramp the acceleration up from zero over about a second, so the
 first 0.1 s of a plan from rest moves the car by millimetres; the next plan then starts from rest
-again, and the car never gets going (issue 10: on the 10 departure scenes of ``ind:val:15`` the
-chosen plans move 2-3 m in 3 s, the drives that replan every step 0.1 m; docs/results.md, tenth
-round). A tracker that steers towards where the plan's speed is going, as nuPlan's LQR tracker
-follows the planned speed over a horizon of steps, executes what the plan means rather than its
-first instant.
+again, and the car hardly gets going (issue 10: on the 10 departure scenes of ``ind:val:15`` the
+chosen plans moved 2.9 m in 3 s on average, the drives that replan every step 1.0 m, and 1 m or
+more in only one scene; docs/results.md, tenth round). A tracker that steers towards where the
+plan's speed is going, as nuPlan's LQR tracker follows the planned speed over a horizon of steps,
+executes what the plan means rather than its first instant.
 
-Per step from the ego's current state: the acceleration is the stronger (larger in magnitude) of
-the plan's own acceleration over that step and the one that reaches the plan's speed
-``lookahead_s`` later, so braking is never softer than the plan asks at once; the yaw rate turns
-the heading onto the plan's heading at that step. The result is rolled out through the same
-kinematic bicycle (``step_floats``, the formulas of ``step``), so it is as feasible as any plan; ``lookahead_s = 0`` returns the
-plan unchanged.
+Per step from the ego's current state: the plan's own acceleration over that step, or, when the
+plan speeds up, the acceleration that reaches the plan's speed ``lookahead_s`` later if that is
+larger; braking is executed as the plan brakes (read ahead, it slowed a car where its log held its
+speed). The yaw rate turns the heading onto the plan's heading at that step. The result is stepped
+through the kinematic bicycle's formulas (``step_floats``), so it is as feasible as any plan;
+``lookahead_s = 0`` returns the plan unchanged.
 """
 
 from __future__ import annotations
