@@ -709,6 +709,12 @@ def _other_checkpoint(before: dict | None, spec: EpisodeSpec) -> bool:
     return before is not None and before.get("planner", {}).get("checkpoint_sha256") != spec.planner.checkpoint_sha256
 
 
+def _other_code(row: dict, versions: dict[str, str]) -> bool:
+    """Whether a finished episode ran under another conplan version or git commit than this run's
+    (it is run again: the planners or the metrics may have changed, and its row would not compare)."""
+    return any(row.get(name, "") != value for name, value in versions.items())
+
+
 def default_backend(workers: int) -> str:
     """The backend of a local run: worker processes when there is more than one worker."""
     return "process" if workers > 1 else "sequential"
@@ -727,12 +733,13 @@ def run_batch(config: BatchConfig, out_dir: str | Path, options: RunOptions = Ru
     for planner in config.planners:
         check_planner(planner)
     specs = episode_specs(config)
-    finished = store.finished()
+    finished_rows = {row["key"]: row for row in store.episode_rows()}
+    finished = {key: row["status"] for key, row in finished_rows.items()}
     _check_resumable(store, config, finished)
     previous = store.read_config().get("episodes", {}) if options.resume else {}
-    todo = [s for s in specs if s.key not in finished or _other_checkpoint(previous.get(s.key), s)
-            or (options.retry_errors and finished[s.key] == "error")]
     versions = project_versions()
+    todo = [s for s in specs if s.key not in finished or _other_checkpoint(previous.get(s.key), s)
+            or _other_code(finished_rows[s.key], versions) or (options.retry_errors and finished[s.key] == "error")]
     store.write_config({
         "batch": {**asdict(config), "planners": [asdict(p) for p in config.planners]},
         "run": asdict(options),

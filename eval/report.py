@@ -204,7 +204,8 @@ def run_demo(selection: str, planners: str | Sequence[str], out_dir: str | Path,
              workers: int = 2, checkpoints: dict[str, str] | None = None) -> Path:
     """Evaluate ``planners`` on ``selection`` under replay and reactive traffic (seed 0), print the table
     and write the report; returns the HTML report's path. Episodes already in ``out_dir`` are kept
-    (the batch resumes), so a second call only writes the report again."""
+    (the batch resumes) unless other code or another checkpoint ran them, so a second call with the
+    same code only writes the report again."""
     from eval.batch import BatchConfig, RunOptions, default_backend, parse_planners, run_batch
 
     text = planners if isinstance(planners, str) else ",".join(planners)

@@ -174,6 +174,22 @@ def test_resume_reruns_the_episodes_of_a_checkpoint_that_changed(tiny_cache, tmp
 
 
 @pytest.mark.sumo
+def test_resume_reruns_the_episodes_of_other_code(tiny_cache, tmp_path, monkeypatch):
+    import eval.batch
+
+    config = BatchConfig(scenarios="tiny-cross/v00_WE@1.0", traffic=("replay",), cache=str(tiny_cache),
+                         planners=parse_planners("idm"))
+    monkeypatch.setattr(eval.batch, "project_versions", lambda: {"conplan_version": "1.0", "git_hash": "aaa"})
+    run_batch(config, tmp_path / "out", RunOptions(progress=False))
+    episode = next((tmp_path / "out" / "episodes").glob("*.json"))
+    mtime = episode.stat().st_mtime_ns
+    assert run_batch(config, tmp_path / "out", RunOptions(resume=True, progress=False))["git_hash"].tolist() == ["aaa"]
+    assert episode.stat().st_mtime_ns == mtime  # the same code: kept
+    monkeypatch.setattr(eval.batch, "project_versions", lambda: {"conplan_version": "1.0", "git_hash": "bbb"})
+    assert run_batch(config, tmp_path / "out", RunOptions(resume=True, progress=False))["git_hash"].tolist() == ["bbb"]
+
+
+@pytest.mark.sumo
 def test_resume_refuses_another_car_following_model(tiny_cache, tmp_path):
     def config(model: str) -> BatchConfig:
         return BatchConfig(scenarios="tiny-cross/v00_WE@1.0", traffic=("reactive",), cache=str(tiny_cache),
