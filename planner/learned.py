@@ -14,7 +14,7 @@ from planner.dataset import DataConfig, collate_inputs
 from planner.model import ConstraintPlanner, ModelConfig
 from planner.plan import Plan
 from planner.scene import Scene
-from planner.tracking import TRACK_LOOKAHEAD_S, tracked_trajectory
+from planner.tracking import default_lookahead_s, tracked_trajectory
 from planner.variants import uses_constraint
 from planner.vectorize import (
     map_features,
@@ -38,13 +38,13 @@ class LearnedPlanner:
 
     def __init__(self, checkpoint: str | Path, device: str = "cpu", num_targets: int | None = None,
                  branch_targets: bool = False, constraint_power: float = 1.0, follow_candidate: bool | None = None,
-                 track_lookahead_s: float = TRACK_LOOKAHEAD_S):
+                 track_lookahead_s: float | None = None):
         """``num_targets`` overrides the checkpoint's candidate count M (no weight depends on it);
         ``constraint_power`` k chooses by c^k e^r (the paper's c e^r: k = 1); ``follow_candidate``
         adds (True) or drops (False) the route-following candidate of planner.stops whatever the
         checkpoint was trained with (None: as trained); ``track_lookahead_s`` is the speed tracker's
         lookahead (planner.tracking: the ego is handed the chosen plan as the tracker drives it; 0
-        hands it the chosen plan itself).
+        hands it the chosen plan itself; None: ``tracking.default_lookahead_s`` of the checkpoint).
         Targets lie on the ego's route only: a planner is given its route, and with the targets on
         the lanes that branch off it too (``branch_targets=True``, as in training, where they are
         the target classifier's negatives, and as TNT samples them) it took wrong exits at
@@ -55,9 +55,6 @@ class LearnedPlanner:
         if not constraint_power >= 0:
             raise ValueError(f"constraint_power must be at least 0, got {constraint_power}")
         self.constraint_power = float(constraint_power)
-        if not track_lookahead_s >= 0:
-            raise ValueError(f"track_lookahead_s must be at least 0, got {track_lookahead_s}")
-        self.track_lookahead_s = float(track_lookahead_s)
         torch.set_num_threads(1)
         ck = load_checkpoint(checkpoint)
         self.checkpoint = Path(checkpoint)
@@ -70,6 +67,11 @@ class LearnedPlanner:
         self.data_config = replace(self.data_config, vectorize=replace(self.data_config.vectorize, **inference))
         self.device = torch.device(device)
         config = ModelConfig.from_dict(ck["model_config"])
+        if track_lookahead_s is None:
+            track_lookahead_s = default_lookahead_s(config.smoothing_tau_s)
+        if not track_lookahead_s >= 0:
+            raise ValueError(f"track_lookahead_s must be at least 0, got {track_lookahead_s}")
+        self.track_lookahead_s = float(track_lookahead_s)
         if num_targets is not None:
             config = replace(config, num_targets=int(num_targets))
         self.model = ConstraintPlanner(config, use_constraint=uses_constraint(self.variant))

@@ -38,7 +38,7 @@ from planner.dataset import (
 from planner.labels import SAFE, VIOLATING, LabelKinds, constraint_labels
 from planner.model import ConstraintPlanner
 from planner.scene import DT_S, Scene, StateHistory, build_scene, history_from_tracks
-from planner.tracking import TRACK_LOOKAHEAD_S, tracked_trajectory
+from planner.tracking import default_lookahead_s, tracked_trajectory
 from planner.vectorize import SceneVectors, states_to_map_frame, trajectory_to_ego_frame, vectorize
 from sumo_scenarios.geometry import boxes_offroad, boxes_overlap
 from sumo_scenarios.recording import Recording, Scenario
@@ -57,11 +57,12 @@ class OnPolicyConfig:
     sample_every_s: float = 0.5
     drive_s: float = 8.0  # each scenario is driven this long from its start (an inD scenario's length)
     stop_outside_m: float = 1.0  # a rollout ends once a corner of the ego box is this far off the map
-    track_lookahead_s: float = TRACK_LOOKAHEAD_S  # the ego moves as the learned planner hands it (planner.tracking)
+    track_lookahead_s: float | None = None  # the ego moves as the learned planner hands it (None: default_lookahead_s)
 
     def __post_init__(self):
         if any(e < 1 for e in self.epochs) or not 0.0 <= self.share <= 4.0 or not self.sample_every_s > 0 \
-                or not self.drive_s > 0 or not self.stop_outside_m > 0 or not self.track_lookahead_s >= 0:
+                or not self.drive_s > 0 or not self.stop_outside_m > 0 \
+                or not (self.track_lookahead_s is None or self.track_lookahead_s >= 0):
             raise ValueError(f"bad OnPolicyConfig: {self}")
 
     def collects_after(self, epoch: int) -> bool:
@@ -136,6 +137,8 @@ def collect(model: ConstraintPlanner, pairs: Sequence[tuple[Recording, Scenario]
     samples, net_index, net_paths = [], [], []
     counts = {"scenarios": float(len(active)), "plans": 0.0, "crashed": 0.0}
     model.eval()
+    lookahead_s = (default_lookahead_s(model.config.smoothing_tau_s) if config.track_lookahead_s is None
+                   else config.track_lookahead_s)
     while active:
         for lo in range(0, len(active), ROLLOUT_BATCH):
             chunk = active[lo: lo + ROLLOUT_BATCH]
@@ -155,8 +158,7 @@ def collect(model: ConstraintPlanner, pairs: Sequence[tuple[Recording, Scenario]
                         net_index.append(net_paths.index(net))
                         samples.append(sample)
                 chosen = int(out.probabilities[b, keep].argmax())
-                moved = tracked_trajectory(traj[chosen], r.past[-1], DT_S, config.track_lookahead_s,
-                                           model.config.limits, first=1)
+                moved = tracked_trajectory(traj[chosen], r.past[-1], DT_S, lookahead_s, model.config.limits, first=1)
                 r.past = np.concatenate([r.past[1:], moved])
                 r.past_valid = np.concatenate([r.past_valid[1:], [True]])
                 r.step += 1

@@ -29,6 +29,14 @@ TRACK_LOOKAHEAD_S = 1.5
 validation episodes for two runs (docs/results.md, tenth round)."""
 
 
+def default_lookahead_s(smoothing_tau_s: float) -> float:
+    """The tracker's lookahead for a model with that control low-pass: TRACK_LOOKAHEAD_S without
+    one, none (0: the plan itself) with one. Checkpoints trained with the paper's low-pass lag in
+    their turns, and driven faster through the tracker they left the road more often on validation
+    (`collision+offroad` of 2026-12-20 0 % to 10 % of the inD episodes; docs/results.md, tenth round)."""
+    return 0.0 if smoothing_tau_s > 0 else TRACK_LOOKAHEAD_S
+
+
 def tracked_trajectory(plan: np.ndarray, now: np.ndarray, dt_s: float, lookahead_s: float = TRACK_LOOKAHEAD_S,
                        limits: BicycleLimits = DEFAULT_LIMITS, first: int | None = None) -> np.ndarray:
     """The states (T, 4) the tracker drives along ``plan`` (T, 4, map frame, at t + dt, ..., t + T dt)

@@ -119,3 +119,12 @@ def test_the_ego_is_handed_the_chosen_plan_as_the_speed_tracker_drives_it(tmp_pa
     np.testing.assert_allclose(tracked.trajectory, tracked_trajectory(plain.trajectory, scene.ego_now, scene.dt_s))
     with pytest.raises(ValueError, match="track_lookahead_s"):
         LearnedPlanner(path, track_lookahead_s=-1.0)
+
+
+def test_a_checkpoint_with_the_control_low_pass_is_handed_over_untracked_unless_asked(tmp_path):
+    torch.manual_seed(0)
+    model = ConstraintPlanner(ModelConfig(smoothing_tau_s=0.1), use_constraint=True)
+    path = save_checkpoint(tmp_path / "lowpass.pt", planner_payload(model, "collision", DataConfig()))
+    scene = make_scene(straight_roadmap(), ego=(20.0, -1.6, 0.0, 0.0))
+    assert LearnedPlanner(path).plan(scene).executed is None
+    assert LearnedPlanner(path, track_lookahead_s=1.5).plan(scene).executed is not None

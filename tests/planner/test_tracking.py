@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from planner.kinematics import rollout_np
-from planner.tracking import tracked_trajectory
+from planner.tracking import TRACK_LOOKAHEAD_S, default_lookahead_s, tracked_trajectory
 
 DT = 0.1
 
@@ -48,3 +48,8 @@ def test_no_lookahead_hands_over_the_plan_and_first_cuts_the_states():
     np.testing.assert_array_equal(tracked_trajectory(plan, np.zeros(4), DT, lookahead_s=0.0), plan)
     full = tracked_trajectory(plan, np.zeros(4), DT)
     np.testing.assert_array_equal(tracked_trajectory(plan, np.zeros(4), DT, first=1), full[:1])
+
+
+def test_the_default_lookahead_is_off_for_a_model_with_the_control_low_pass():
+    assert default_lookahead_s(0.0) == TRACK_LOOKAHEAD_S > 0
+    assert default_lookahead_s(0.1) == 0.0
