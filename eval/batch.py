@@ -733,13 +733,13 @@ def run_batch(config: BatchConfig, out_dir: str | Path, options: RunOptions = Ru
     for planner in config.planners:
         check_planner(planner)
     specs = episode_specs(config)
-    finished_rows = {row["key"]: row for row in store.episode_rows()}
-    finished = {key: row["status"] for key, row in finished_rows.items()}
+    finished = store.finished()
     _check_resumable(store, config, finished)
     previous = store.read_config().get("episodes", {}) if options.resume else {}
     versions = project_versions()
     todo = [s for s in specs if s.key not in finished or _other_checkpoint(previous.get(s.key), s)
-            or _other_code(finished_rows[s.key], versions) or (options.retry_errors and finished[s.key] == "error")]
+            or _other_code(finished[s.key], versions)
+            or (options.retry_errors and finished[s.key]["status"] == "error")]
     store.write_config({
         "batch": {**asdict(config), "planners": [asdict(p) for p in config.planners]},
         "run": asdict(options),

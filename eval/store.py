@@ -266,9 +266,9 @@ class ResultsStore:
                                 f"key {row['key']!r} also in {first[0].name}, with other values")
         return [row for _, row in rows.values()]
 
-    def finished(self) -> dict[str, str]:
-        """Key -> status ("ok" or "error") of every finished episode."""
-        return {row["key"]: row["status"] for row in self.episode_rows()}
+    def finished(self) -> dict[str, dict]:
+        """Key -> row of every finished episode (its "status" "ok" or "error")."""
+        return {row["key"]: row for row in self.episode_rows()}
 
     def consolidate(self) -> pd.DataFrame:
         """Gather the episode files into DIR/episodes.parquet (sorted by key) and return the rows."""

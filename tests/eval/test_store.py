@@ -15,7 +15,7 @@ def test_episode_files_are_whole_and_temporary_files_are_ignored(tmp_path):
     store.write_episode(row("B", "p", "replay", 0))
     store.write_episode(error_row("A", "p", "replay", 0))
     (store.episodes_dir / ".half-written.json.x.tmp").write_text('{"key": "broken"')  # a killed write
-    assert sorted(store.finished().values()) == ["error", "ok"]
+    assert sorted(r["status"] for r in store.finished().values()) == ["error", "ok"]
     assert [p.name for p in store.episodes_dir.glob("*.tmp")] == [".half-written.json.x.tmp"]  # none of ours
 
 
