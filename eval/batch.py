@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
@@ -34,6 +33,7 @@ from bridge.traffic import TRAFFIC_MODES as _TRAFFIC
 from eval.cli_args import MAX_SEED
 from eval.store import EpisodeSteps, ResultsStore
 from sumo_scenarios.errors import DataError, require_file
+from sumo_scenarios.provenance import CODE_KEYS, project_versions
 
 TRAFFIC_MODES = tuple(_TRAFFIC)
 DEFAULT_TRAFFIC = ("replay", "reactive")
@@ -655,25 +655,6 @@ def make_executor(backend: str, workers: int = 1, ray_address: str | None = None
 
 # -------------------------------------------------------------------------------------- the batch
 
-def project_versions() -> dict[str, str]:
-    """conplan's version and the project's git commit (empty when not in a git checkout)."""
-    from importlib import metadata
-
-    try:
-        version = metadata.version("conplan")
-    except metadata.PackageNotFoundError:
-        version = ""
-    root = Path(__file__).resolve().parent.parent
-    git = ""
-    if (root / ".git").exists():
-        try:
-            git = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
-                                 timeout=10).stdout.strip()
-        except (OSError, subprocess.SubprocessError):
-            git = ""
-    return {"conplan_version": version, "git_hash": git}
-
-
 @dataclass(frozen=True)
 class RunOptions:
     """How a batch runs (not what it computes: results do not depend on these)."""
@@ -710,9 +691,9 @@ def _other_checkpoint(before: dict | None, spec: EpisodeSpec) -> bool:
 
 
 def _other_code(row: dict, versions: dict[str, str]) -> bool:
-    """Whether a finished episode ran under another conplan version or git commit than this run's
+    """Whether a finished episode ran under another conplan version or other sources than this run's
     (it is run again: the planners or the metrics may have changed, and its row would not compare)."""
-    return any(row.get(name, "") != value for name, value in versions.items())
+    return any(row.get(name, "") != versions[name] for name in CODE_KEYS)
 
 
 def default_backend(workers: int) -> str:

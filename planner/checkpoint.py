@@ -12,16 +12,15 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-import subprocess
 import types
 import typing
 from dataclasses import asdict
-from importlib import metadata
 from pathlib import Path
 
 import torch
 
 from sumo_scenarios.errors import DataError, require_file
+from sumo_scenarios.provenance import conplan_version, git_commit
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "checkpoints"
 """The released seed-0 checkpoint of each variant, ``<variant>.pt`` (made by ``make checkpoints``)."""
@@ -32,16 +31,7 @@ REQUIRED_KEYS = ("format", "format_version", "variant", "model_config", "data_co
 
 def versions() -> dict[str, str]:
     """Versions that produced a checkpoint: conplan, torch and the git commit (empty when unknown)."""
-    try:
-        conplan = metadata.version("conplan")
-    except metadata.PackageNotFoundError:
-        conplan = ""
-    try:
-        git = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
-                             text=True, timeout=5).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        git = ""
-    return {"conplan": conplan, "torch": str(torch.__version__), "git": git}
+    return {"conplan": conplan_version(), "torch": str(torch.__version__), "git": git_commit()}
 
 
 def planner_payload(model, variant: str, data_config, **extra) -> dict:

@@ -179,14 +179,18 @@ def test_resume_reruns_the_episodes_of_other_code(tiny_cache, tmp_path, monkeypa
 
     config = BatchConfig(scenarios="tiny-cross/v00_WE@1.0", traffic=("replay",), cache=str(tiny_cache),
                          planners=parse_planners("idm"))
-    monkeypatch.setattr(eval.batch, "project_versions", lambda: {"conplan_version": "1.0", "git_hash": "aaa"})
-    run_batch(config, tmp_path / "out", RunOptions(progress=False))
+
+    def run(git: str, code: str) -> pd.DataFrame:
+        monkeypatch.setattr(eval.batch, "project_versions",
+                            lambda: {"conplan_version": "1.0", "git_hash": git, "code_sha256": code})
+        return run_batch(config, tmp_path / "out", RunOptions(resume=True, progress=False))
+
+    run("aaa", "c1")
     episode = next((tmp_path / "out" / "episodes").glob("*.json"))
     mtime = episode.stat().st_mtime_ns
-    assert run_batch(config, tmp_path / "out", RunOptions(resume=True, progress=False))["git_hash"].tolist() == ["aaa"]
-    assert episode.stat().st_mtime_ns == mtime  # the same code: kept
-    monkeypatch.setattr(eval.batch, "project_versions", lambda: {"conplan_version": "1.0", "git_hash": "bbb"})
-    assert run_batch(config, tmp_path / "out", RunOptions(resume=True, progress=False))["git_hash"].tolist() == ["bbb"]
+    assert run("bbb", "c1")["git_hash"].tolist() == ["aaa"]  # a commit of docs only: kept
+    assert episode.stat().st_mtime_ns == mtime
+    assert run("bbb", "c2")["code_sha256"].tolist() == ["c2"]  # other sources: run again
 
 
 @pytest.mark.sumo
