@@ -183,8 +183,13 @@ def run_ablations(config: ExperimentConfig, checkpoints: dict[str, Path], main_r
     batches = [(f"M = {ABLATION_CANDIDATES} candidates", few, config.replan_period_s, runs, "candidates")]
     batches += [(f"replan every {period} s", ",".join(f"learned:{n}" for n in runs), period, runs, f"replan-{period}")
                 for period in ABLATION_REPLAN_S]
+    skipped = []
     for runs_dir in config.ablation_runs:
         other = {n: p for n, p in find_checkpoints_in(runs_dir).items() if n in runs}
+        for name, path in list(other.items()):
+            if differ := training_differences(runs[name], path, ABLATED_FIELDS):
+                skipped.append(f"`{Path(runs_dir).name}/{name}` (also {', '.join(differ)})")
+                del other[name]
         if other:
             label = "trained " + "/".join(sorted({_training(p) for p in other.values()}))
             batches.append((label, ",".join(f"learned:{n}" for n in other), config.replan_period_s, other,
@@ -202,7 +207,38 @@ def run_ablations(config: ExperimentConfig, checkpoints: dict[str, Path], main_r
             table.append([label, variant, family, str(len(g))]
                          + [f"{100.0 * g[c].astype(float).mean():.1f}" for c, _ in ABLATION_METRICS])
     headers = ["Setting", "Variant (seed 0)", "Dataset", "Episodes", *(h for _, h in ABLATION_METRICS)]
-    return markdown_table(headers, table)
+    note = ("\n\nLeft out, trained otherwise than the main run in more than the ablated setting (train it again "
+            "with the main runs' code): " + "; ".join(skipped) + ".") if skipped else ""
+    return markdown_table(headers, table) + note
+
+
+RUN_FIELDS = ("out_dir", "cache_dir", "resume", "progress", "threads", "seed", "variant")
+"""train_config entries that name a run or how it ran, not what it learned."""
+ABLATED_FIELDS = ("epochs", "ego_history_dropout", "labels", "data.recovery.max_speed_change_mps",
+                  "data.vectorize.follow_candidate", "loss.first_yaw")
+"""The entries in which an ablation run may differ from the main runs (``_training`` names them)."""
+
+
+def _flat(config: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for key, value in config.items():
+        out.update(_flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
+    return out
+
+
+def training_differences(a: Path, b: Path, allowed: Sequence[str] = ()) -> list[str]:
+    """The train_config entries in which checkpoints ``a`` and ``b`` were trained differently,
+    beside ``RUN_FIELDS`` and ``allowed``; an entry one of them lacks (older code) counts, and the
+    on-policy settings count only where either trained on policy."""
+    from planner.checkpoint import load_checkpoint
+
+    ca, cb = (_flat(load_checkpoint(p).get("train_config", {})) for p in (a, b))
+    on_policy = bool(ca.get("onpolicy.epochs")) or bool(cb.get("onpolicy.epochs"))
+    skip = set(RUN_FIELDS) | set(allowed)
+    missing = object()
+    return sorted(k for k in set(ca) | set(cb)
+                  if k not in skip and (on_policy or not k.startswith("onpolicy."))
+                  and ca.get(k, missing) != cb.get(k, missing))
 
 
 def _training(checkpoint: Path) -> str:
@@ -389,7 +425,12 @@ def training_markdown(checkpoints: dict[str, Path]) -> str:
     headers = ["Run", "Best epoch", "Open-loop best epoch", "Val closed-loop success", "Val closed-loop score",
                "Train loss", "Val ADE (m)", "Val minADE (m)", "Val chosen violates", "Val constraint AUROC",
                "Train samples/s"]
-    return markdown_table(headers, cells)
+    first = next(iter(checkpoints.values()), None)
+    differ = [f"`{name}` ({', '.join(d)})" for name, path in checkpoints.items()
+              if (d := training_differences(first, path))]
+    note = (f"\n\nTrained otherwise than `{next(iter(checkpoints))}` (beside variant and seed), so the seeds of a "
+            "variant do not all measure one method: " + "; ".join(differ) + ".") if differ else ""
+    return markdown_table(headers, cells) + note
 
 
 def write_doc(doc: Path, generated: str) -> None:

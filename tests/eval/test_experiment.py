@@ -70,3 +70,40 @@ def test_the_training_table_shows_each_checkpoints_epoch_and_validation_metrics(
         metrics={"train_loss": 0.5, "val_ade_m": 1.234, "val_constraint_auroc": float("nan")}))
     lines = training_markdown({"baseline-s0": path}).splitlines()
     assert lines[2] == "| baseline-s0 | 2 of 3 | - | - | - | 0.500 | 1.23 | - | - | - | - |"
+
+
+def _run(tmp_path, name: str, train_config: dict):
+    from planner.checkpoint import planner_payload, save_checkpoint
+    from planner.dataset import DataConfig
+    from planner.model import ConstraintPlanner, ModelConfig
+
+    model = ConstraintPlanner(ModelConfig(), use_constraint=False)
+    return save_checkpoint(tmp_path / f"{name}.pt", planner_payload(model, "baseline", DataConfig(),
+                                                                      train_config=train_config))
+
+
+def test_training_differences_name_what_was_learned_otherwise(tmp_path):
+    from eval.experiment import training_differences
+
+    main = {"epochs": 8, "seed": 0, "out_dir": "a", "loss": {"heading": 1.0, "first_yaw": 1.0},
+            "onpolicy": {"epochs": [], "share": 0.25}}
+    same = _run(tmp_path, "same", {**main, "seed": 3, "out_dir": "b", "onpolicy": {"epochs": [], "share": 0.5}})
+    longer = _run(tmp_path, "longer", {**main, "epochs": 16})
+    older = _run(tmp_path, "older", {**main, "epochs": 16, "loss": {"first_yaw": 1.0}})
+    policy = _run(tmp_path, "policy", {**main, "onpolicy": {"epochs": [2], "share": 0.25}})
+    ref = _run(tmp_path, "main", main)
+    assert training_differences(ref, same) == []  # seed, folder and unused on-policy settings do not count
+    assert training_differences(ref, longer) == ["epochs"]
+    assert training_differences(ref, longer, allowed=("epochs",)) == []
+    assert training_differences(ref, older, allowed=("epochs",)) == ["loss.heading"]  # absent: older code
+    assert training_differences(ref, policy) == ["onpolicy.epochs"]
+
+
+def test_the_training_table_says_which_runs_were_trained_otherwise(tmp_path):
+    from eval.experiment import training_markdown
+
+    main = {"epochs": 8, "loss": {"heading": 1.0}}
+    text = training_markdown({"baseline-s0": _run(tmp_path, "a", main),
+                              "baseline-s1": _run(tmp_path, "b", {**main, "seed": 1}),
+                              "baseline-s2": _run(tmp_path, "c", {"epochs": 8})})
+    assert "`baseline-s2` (loss.heading)" in text and "`baseline-s1`" not in text
