@@ -59,7 +59,8 @@ def planner_outputs(scene: Scene, learned) -> dict[str, np.ndarray]:
             "controls": np.array([sv.ego_accel_mps2, sv.ego_yaw_rate_radps])}
     plan = learned.plan(scene)
     out |= {"learned": plan.candidates, "learned_rewards": plan.rewards, "learned_constraints": plan.constraints,
-            "learned_chosen": np.array(plan.chosen), "learned_attention": plan.attention}
+            "learned_chosen": np.array(plan.chosen), "learned_attention": plan.attention,
+            "learned_driven": plan.trajectory}
     return out
 
 
