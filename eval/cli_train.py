@@ -45,7 +45,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
         overrides["model"] = replace(ModelConfig(), **dict(args.model_option))
     if (args.recovery_fraction is not None or args.recovery_speed is not None or args.obstacle_fraction is not None
-            or args.follow_candidate or args.recovery_lag):
+            or args.follow_candidate):
         from dataclasses import replace
 
         from planner.dataset import DataConfig
@@ -58,8 +58,6 @@ def _cmd_train(args: argparse.Namespace) -> int:
             recovery = replace(recovery, fraction=args.recovery_fraction)
         if args.recovery_speed is not None:
             recovery = replace(recovery, max_speed_change_mps=args.recovery_speed)
-        if args.recovery_lag:
-            recovery = replace(recovery, lag_slow_egos=True)
         if args.obstacle_fraction is not None:
             obstacles = replace(obstacles, fraction=args.obstacle_fraction)
         overrides["data_config"] = replace(data, recovery=recovery, obstacles=obstacles)
@@ -191,9 +189,6 @@ def register(sub) -> None:
                        help="share of moving samples that get a perturbed copy with a way back (default 0.5; 0 = off)")
     train.add_argument("--recovery-speed", type=cli_args.non_negative, default=None, metavar="MPS",
                        help="recovery samples also this much faster or slower than the log (m/s; default 3; 0 = off)")
-    train.add_argument("--recovery-lag", action="store_true",
-                       help="slow egos (under 2 m/s) get speed perturbations too, slower only: a departure "
-                            "that lags the log's, with the log's pace as the target")
     train.add_argument("--obstacle-fraction", type=cli_args.fraction, default=None,
                        help="share of moving samples that get a copy with a car standing in the ego's way and "
                             "the stop behind it as the target (default 0.5; 0 = off)")

@@ -42,7 +42,6 @@ from planner.recovery import (
     perturb_history,
     perturb_speed_history,
     recovery_future,
-    sample_perturbation,
     speed_recovery_future,
 )
 from planner.scene import DT_S, Scene, StateHistory, build_scene, history_from_tracks
@@ -139,7 +138,7 @@ def collate_inputs(scenes: Sequence[SceneVectors]) -> ModelInput:
 
 # ------------------------------------------------------------------------------- sample cutting
 
-HASH_OMITTED_DEFAULTS = (("vectorize", "follow_candidate", False), ("recovery", "lag_slow_egos", False))
+HASH_OMITTED_DEFAULTS = (("vectorize", "follow_candidate", False),)
 """Configuration fields added after sample caches and training runs were made: at these values they
 are left out of the hash, so that those caches stay valid and those runs resumable."""
 
@@ -232,9 +231,8 @@ def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[
         variants = [(scene_of(history), ego_future, False, boxes)]
         # One draw per step whether or not it perturbs, so that a sample's perturbation does not
         # depend on the samples before it.
-        draw, drawn = rng.uniform(), draw_perturbation(rec_cfg, rng)
-        if (perturbation := sample_perturbation(float(now[3]), draw, drawn, rec_cfg)) is not None:
-            offset, rotation, speed_change = perturbation
+        draw, (offset, rotation, speed_change) = rng.uniform(), draw_perturbation(rec_cfg, rng)
+        if draw < rec_cfg.fraction and now[3] >= MIN_SPEED_MPS:
             states = history.states.copy()
             ego_now, way_back = now, ego_future
             if speed_change:

@@ -15,13 +15,6 @@ logged sample and
 Only samples whose ego moves at least ``MIN_SPEED_MPS`` are perturbed sideways: a standing car cannot
 move sideways, and its way back would not be drivable.
 
-``lag_slow_egos`` gives the slower egos a speed perturbation alone, and only a slower one (never
-below standstill): a car that rolls off later than its log, with the log's pace to catch up as the
-target. Without it no sample shows the state of a planner whose departure lags the log's, and in
-closed loop such a car chose to stop again once it rolled (docs/results.md, tenth round). Slower
-only, because a slow car made faster than its log (which is stopping, or queued) would be sent into
-what its log stopped for.
-
 A speed perturbation (``max_speed_change_mps``, 0 = off) does the same along the path: the ego is
 made faster or slower than the log by up to that much (its history's speeds changed by an amount
 that grows over the last second, its positions rebuilt from them), and the target returns to the
@@ -39,8 +32,6 @@ import numpy as np
 from sumo_scenarios.geometry import hermite_to_zero
 
 MIN_SPEED_MPS = 2.0
-LAG_MIN_MPS = 0.2
-"""The least lag (m/s) worth a ``lag_slow_egos`` copy: a car nearly at rest cannot be made to lag."""
 
 
 @dataclass(frozen=True)
@@ -57,7 +48,6 @@ class RecoveryConfig:
     return_s: float = 2.0  # the lateral error is gone after this long
     max_speed_change_mps: float = 3.0  # speed perturbations: the ego this much faster or slower; 0 = off
     seed: int = 0
-    lag_slow_egos: bool = False  # egos under MIN_SPEED_MPS get the speed perturbations too, slower only
 
     def __post_init__(self):
         if not 0.0 <= self.fraction <= 1.0:
@@ -143,20 +133,6 @@ def speed_recovery_future(future: np.ndarray, now: np.ndarray, change_mps: float
     out[:, 2] = np.interp(inside, arc, np.unwrap(path[:, 2]))
     out[:, 3] = speed
     return out
-
-
-def sample_perturbation(now_speed_mps: float, draw: float, drawn: tuple[float, float, float],
-                        config: RecoveryConfig) -> tuple[float, float, float] | None:
-    """The perturbation (offset_m, rotation_rad, speed_change_mps) that a logged sample whose ego
-    moves at ``now_speed_mps`` gets from its uniform ``draw`` and its ``drawn`` perturbation (None:
-    no perturbed copy). An ego under ``MIN_SPEED_MPS`` gets none, or with ``lag_slow_egos`` the drawn
-    speed change alone when it slows the ego (no more than to standstill) by ``LAG_MIN_MPS`` or more."""
-    if draw >= config.fraction:
-        return None
-    if now_speed_mps >= MIN_SPEED_MPS:
-        return drawn
-    lag = max(drawn[2], -now_speed_mps)
-    return (0.0, 0.0, lag) if config.lag_slow_egos and lag <= -LAG_MIN_MPS else None
 
 
 def draw_perturbation(config: RecoveryConfig, rng: np.random.Generator) -> tuple[float, float, float]:

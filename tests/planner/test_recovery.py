@@ -9,7 +9,6 @@ from planner.recovery import (
     perturb_history,
     perturb_speed_history,
     recovery_future,
-    sample_perturbation,
     speed_recovery_future,
 )
 from tests.planner.scenes import constant_history
@@ -75,15 +74,3 @@ def test_the_speed_change_is_drawn_only_when_it_is_on():
     b = [draw_perturbation(off, rng) for _ in range(2)]
     assert a[0] == b[0] and a[0][2] == 0.0
     assert abs(draw_perturbation(on, np.random.default_rng(1))[2]) <= 2.0
-
-
-def test_a_slow_ego_is_perturbed_only_to_lag_and_only_when_asked():
-    drawn = (1.0, 0.1, -0.4)
-    on, off = RecoveryConfig(lag_slow_egos=True), RecoveryConfig()
-    assert sample_perturbation(5.0, 0.1, drawn, off) == drawn  # a moving ego: as drawn
-    assert sample_perturbation(5.0, 0.9, drawn, on) is None  # the draw says no copy
-    assert sample_perturbation(1.5, 0.1, drawn, off) is None  # slow: the paper's recipe has none
-    assert sample_perturbation(1.5, 0.1, drawn, on) == (0.0, 0.0, -0.4)  # speed alone, never sideways
-    assert sample_perturbation(0.5, 0.1, (0.0, 0.0, -2.0), on) == (0.0, 0.0, -0.5)  # to standstill only
-    assert sample_perturbation(1.5, 0.1, (0.0, 0.0, 0.8), on) is None  # never faster: it may be stopping
-    assert sample_perturbation(0.1, 0.1, (0.0, 0.0, -2.0), on) is None  # nearly at rest: it cannot lag

@@ -47,7 +47,6 @@ def test_a_field_added_later_leaves_the_cache_key_as_it_was_at_its_default():
 
     config = DataConfig()
     assert "follow_candidate" not in hashed_config(config)["vectorize"]  # caches and runs made before it stay valid
-    assert "lag_slow_egos" not in hashed_config(config)["recovery"]
     follow = replace(config, vectorize=replace(config.vectorize, follow_candidate=True))
     assert hashed_config(follow)["vectorize"]["follow_candidate"] is True
 
