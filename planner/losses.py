@@ -46,6 +46,9 @@ HEADING_M_PER_RAD = 5.0
 """A heading error weighs like this many metres per radian (0.1 rad like 0.5 m)."""
 YAW_RATE_CHANGE_SCALE_S = 10.0
 """A yaw-rate change of 0.1 rad/s per step weighs like an acceleration change of 1 m/s^2."""
+END_HEADING_SCALE_PER_RAD = 50.0
+"""The end heading term's unit is 0.02 rad (about 1 degree): an overshoot of 0.1 rad at the end of
+the horizon, which the heading term averages over 30 steps, pulls with a full gradient here."""
 FIRST_YAW_SCALE_S = 100.0
 """The first yaw term's unit is 0.01 rad/s, so a bias of that size (it leaves a lane within about
 10 s) sits at the Huber loss's bend and pulls with a full gradient; in units of 0.1 rad/s it sat
@@ -61,7 +64,9 @@ class LossWeights:
     control change and target reaching are issue 10's additions to the motion loss (0 switches
     each off). The first yaw term is round eight's: without it a seed's motion head kept a constant
     first-step yaw rate of -0.011 to +0.008 rad/s, and the runs that drifted right left the road in
-    half of their inD episodes (docs/results.md, eighth round); 0 gives the runs before it."""
+    half of their inD episodes (docs/results.md, eighth round); 0 gives the runs before it. The
+    end heading term (eleventh round) is off by default: it halved the recovery overshoot of a
+    4-epoch run, and has not been through the matrix yet."""
 
     target: float = 0.1
     motion: float = 1.0
@@ -70,6 +75,7 @@ class LossWeights:
     control_change: float = 0.1
     first_yaw: float = 1.0
     target_reach: float = 0.2
+    end_heading: float = 0.0
     reward: float = 1.0
     constraint: float = 1.0
     node_completion: float = 1.0
@@ -129,6 +135,14 @@ def control_change_loss(controls: torch.Tensor, current: torch.Tensor, mask: tor
     if mask is None:
         return per_candidate.mean()
     return (per_candidate * mask).sum() / mask.sum().clamp(min=1)
+
+
+def end_heading_loss(teacher: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
+    """Huber on the wrapped heading error of the last step (B,) of the teacher trajectory, in units of
+    1 / ``END_HEADING_SCALE_PER_RAD``: a way back onto the lane that arrives at an angle (an arc to
+    the endpoint instead of the logged S-curve) is all but free for the position and heading terms."""
+    err = wrap(teacher[:, -1, 2] - gt[:, -1, 2]) * END_HEADING_SCALE_PER_RAD
+    return F.smooth_l1_loss(err, torch.zeros_like(err))
 
 
 def first_yaw_loss(teacher: torch.Tensor, gt: torch.Tensor, logged: torch.Tensor | None = None,
@@ -222,14 +236,16 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
     change = 0.5 * (control_change_loss(out.teacher_controls[:, None], inputs.ego_controls)
                     + control_change_loss(out.controls, inputs.ego_controls, learned))
     first_yaw = first_yaw_loss(out.teacher_trajectory, gt, logged)
+    end_heading = end_heading_loss(out.teacher_trajectory, gt)
     reach = target_reach_loss(out.trajectories[:, :m], out.target_points, out.selected_mask)
     distance = trajectory_distance(out.trajectories.detach(), gt)
     reward = reward_loss(out.rewards, out.candidate_mask, distance, weights.reward_alpha)
     parts = {"target_cls": cls, "target_offset": offset, "motion": motion, "heading": heading, "speed": speed,
-             "control_change": change, "first_yaw": first_yaw, "target_reach": reach, "reward": reward}
+             "control_change": change, "first_yaw": first_yaw, "target_reach": reach, "end_heading": end_heading,
+             "reward": reward}
     total = (weights.target * (cls + offset) + weights.motion * motion + weights.heading * heading
              + weights.speed * speed + weights.control_change * change + weights.first_yaw * first_yaw
-             + weights.target_reach * reach + weights.reward * reward)
+             + weights.target_reach * reach + weights.end_heading * end_heading + weights.reward * reward)
     return _add_unsupervised(total, parts, out, labels, weights, balanced_constraint)
 
 

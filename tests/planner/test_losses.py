@@ -6,6 +6,7 @@ import torch
 from planner.losses import (
     constraint_loss,
     control_change_loss,
+    end_heading_loss,
     first_yaw_loss,
     heading_loss,
     reward_loss,
@@ -121,3 +122,13 @@ def test_first_yaw_loss_leaves_out_constructed_samples():
     teacher[1, 0, 2] = 0.02  # a recovery sample: 0.2 rad/s off, not counted
     assert first_yaw_loss(teacher, gt, torch.tensor([True, False]), dt_s=0.1).item() == pytest.approx(0.5 * 0.5 ** 2, rel=1e-3)
     assert first_yaw_loss(teacher, gt, torch.tensor([False, False]), dt_s=0.1).item() == 0.0
+
+
+def test_end_heading_loss_weighs_only_the_last_steps_heading():
+    gt = torch.zeros(1, 3, 4)
+    teacher = gt.clone()
+    teacher[0, :-1, 2] = 0.3  # the way there is the other terms' business
+    teacher[0, -1, 2] = 2 * math.pi  # a full turn is no heading error
+    assert end_heading_loss(teacher, gt).item() == pytest.approx(0.0, abs=1e-5)
+    teacher[0, -1, 2] = 0.01  # 0.01 rad (x50 = 0.5): Huber 0.5 * 0.5^2
+    assert end_heading_loss(teacher, gt).item() == pytest.approx(0.5 * 0.5 ** 2, rel=1e-3)
