@@ -228,11 +228,17 @@ def _flat(config: dict, prefix: str = "") -> dict[str, object]:
 
 def training_differences(a: Path, b: Path, allowed: Sequence[str] = ()) -> list[str]:
     """The train_config entries in which checkpoints ``a`` and ``b`` were trained differently,
-    beside ``RUN_FIELDS`` and ``allowed``; an entry one of them lacks (older code) counts, and the
-    on-policy settings count only where either trained on policy."""
+    beside ``RUN_FIELDS`` and ``allowed``; an entry one of them lacks (older code) counts, but a
+    loss term it lacks weighed 0 (``trained_weights``), and the on-policy settings count only where
+    either trained on policy."""
     from planner.checkpoint import load_checkpoint
+    from planner.losses import trained_weights
 
-    ca, cb = (_flat(load_checkpoint(p).get("train_config", {})) for p in (a, b))
+    def learned(path: Path) -> dict[str, object]:
+        tc = dict(load_checkpoint(path).get("train_config", {}))
+        return _flat({**tc, "loss": asdict(trained_weights(tc.get("loss", {})))})
+
+    ca, cb = learned(a), learned(b)
     on_policy = bool(ca.get("onpolicy.epochs")) or bool(cb.get("onpolicy.epochs"))
     skip = set(RUN_FIELDS) | set(allowed)
     missing = object()

@@ -91,8 +91,10 @@ def test_training_differences_name_what_was_learned_otherwise(tmp_path):
     longer = _run(tmp_path, "longer", {**main, "epochs": 16})
     older = _run(tmp_path, "older", {**main, "epochs": 16, "loss": {"first_yaw": 1.0}})
     policy = _run(tmp_path, "policy", {**main, "onpolicy": {"epochs": [2], "share": 0.25}})
+    newer = _run(tmp_path, "newer", {**main, "loss": {**main["loss"], "end_heading": 0.0}})
     ref = _run(tmp_path, "main", main)
     assert training_differences(ref, same) == []  # seed, folder and unused on-policy settings do not count
+    assert training_differences(ref, newer) == []  # a loss term added later at weight 0: the same loss
     assert training_differences(ref, longer) == ["epochs"]
     assert training_differences(ref, longer, allowed=("epochs",)) == []
     assert training_differences(ref, older, allowed=("epochs",)) == ["loss.heading"]  # absent: older code
