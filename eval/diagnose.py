@@ -142,6 +142,21 @@ def _probed_first_yaw(model, sv, now: np.ndarray, logged_end) -> float:
     return _first_controls(_candidates(out, sv)[2], now, DT_S)[0]
 
 
+def _teacher_end(model, scene, logged_end: np.ndarray, data_config) -> np.ndarray:
+    """The last state (map frame) of the motion head's trajectory to the logged endpoint (teacher
+    forcing, as in training) from ``scene``: where the motion head, not the scoring, ends up."""
+    import torch
+
+    from planner.dataset import collate_inputs
+    from planner.vectorize import states_to_map_frame, to_ego_frame, vectorize
+
+    sv = vectorize(scene, data_config.vectorize)
+    end = torch.as_tensor(to_ego_frame(logged_end[None, :2], sv.ego_pose), dtype=torch.float32)
+    with torch.inference_mode():
+        out = model(collate_inputs([sv]), gt_target=end)
+    return states_to_map_frame(out.teacher_trajectory[0, -1:].double().numpy(), sv.ego_pose)[0]
+
+
 def _candidates(out, sv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Of a one-scene model output for scene ``sv``: the unmasked candidates (N,), their trajectories
     in the map frame (K, T, 4) and the chosen one (T, 4), argmax P."""
@@ -189,7 +204,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
     cfg = replace(data_config, recovery=replace(data_config.recovery, fraction=0.0))
     acc: dict[str, list[float]] = {k: [] for k in (
         "first_yaw", "yaw_gain", "teacher_yaw", "first_accel", "plan_change", "expert_change", "departs", "reward_top", "gap", "c",
-        "violating", "departs_driven", "turn_expert", "turn_planned", "turn_driven", *(f"{w}_{e}" for w in ("rec", "loop", "rec_floor", "loop_floor", "rec_resid", "loop_resid")
+        "violating", "departs_driven", "turn_expert", "turn_planned", "turn_driven", *(f"{w}_{e}" for w in ("rec", "rec_teacher", "loop", "rec_floor", "loop_floor", "rec_resid", "loop_resid")
                        for e in ("heading", "offset", "signed_offset")))}
     limits = planner.model.config.limits
     horizon_s = cfg.vectorize.horizon_s
@@ -241,8 +256,10 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
                         states = ls.history.states.copy()
                         states[e] = perturb_history(states[e], offset, rotation)
                         bent = StateHistory(ls.history.ids, ls.history.kinds, states, ls.history.sizes, ls.history.valid)
-                        plan = planner.plan(build_scene(bent, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap))
+                        bent_scene = build_scene(bent, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap)
+                        plan = planner.plan(bent_scene)
                         _add_errors(acc, "rec", plan.trajectory[-1], future)
+                        _add_errors(acc, "rec_teacher", _teacher_end(planner.model, bent_scene, future[-1], cfg), future)
                         _add_errors(acc, "rec_resid", plan.trajectory[-1], plan0)
                         drive = _drive(planner, ls, states[e], sc, rec)
                         _add_errors(acc, "loop", drive[-1], future)
@@ -280,6 +297,8 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
         "recovery_plans": float(len(acc["rec_heading"])),
         "recovery_heading_deg": mean("rec_heading"),
         "recovery_offset_m": mean("rec_offset"),
+        "recovery_teacher_heading_deg": mean("rec_teacher_heading"),
+        "recovery_teacher_offset_m": mean("rec_teacher_offset"),
         "closed_loop_recovery_heading_deg": mean("loop_heading"),
         "closed_loop_recovery_offset_m": mean("loop_offset"),
         "recovery_floor_heading_deg": mean("rec_floor_heading"),

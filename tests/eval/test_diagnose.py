@@ -71,13 +71,15 @@ def test_every_logged_figure_is_measured_on_the_tiny_recording(tmp_path, tiny_re
     figures = logged_figures(planner, [(tiny_recording, sc) for sc in tiny_recording.scenarios[:3]], sparse)
     assert figures["straight_scenes"] > 0
     assert figures["recovery_plans"] <= 4 * figures["straight_scenes"]  # four perturbations of the fast ones
-    for key in ("recovery_floor_offset_m", "recovery_residual_offset_m", "closed_loop_recovery_residual_offset_m"):
+    for key in ("recovery_floor_offset_m", "recovery_residual_offset_m", "closed_loop_recovery_residual_offset_m",
+                "recovery_teacher_heading_deg", "recovery_teacher_offset_m"):
         assert figures[key] >= 0.0, key
     assert abs(figures["closed_loop_recovery_floor_signed_offset_m"]) <= figures["closed_loop_recovery_floor_offset_m"]
     assert 0.0 <= figures["reward_top_is_nearest"] <= 1.0 and figures["endpoint_gap_m"] >= 0.0
     assert 0.0 <= figures["constraint_auroc_logged"] <= 1.0
     quick = logged_figures(planner, [(tiny_recording, sc) for sc in tiny_recording.scenarios[:3]], sparse, recovery=False)
     assert quick["recovery_plans"] == 0 and math.isnan(quick["recovery_offset_m"])
+    assert math.isnan(quick["recovery_teacher_heading_deg"])
     assert quick["turn_scenes"] == 0 and math.isnan(quick["turn_driven_share"])
     assert math.isnan(quick["closed_loop_departure_rate"])
     assert math.isnan(figures["closed_loop_departure_rate"]) == (figures["departure_scenes"] == 0)
