@@ -67,11 +67,7 @@ class LearnedPlanner:
         self.data_config = replace(self.data_config, vectorize=replace(self.data_config.vectorize, **inference))
         self.device = torch.device(device)
         config = ModelConfig.from_dict(ck["model_config"])
-        if track_lookahead_s is None:
-            track_lookahead_s = default_lookahead_s(config.smoothing_tau_s)
-        if not track_lookahead_s >= 0:
-            raise ValueError(f"track_lookahead_s must be at least 0, got {track_lookahead_s}")
-        self.track_lookahead_s = float(track_lookahead_s)
+        self.track_lookahead_s = default_lookahead_s(config.smoothing_tau_s, track_lookahead_s)
         if num_targets is not None:
             config = replace(config, num_targets=int(num_targets))
         self.model = ConstraintPlanner(config, use_constraint=uses_constraint(self.variant))

@@ -137,8 +137,7 @@ def collect(model: ConstraintPlanner, pairs: Sequence[tuple[Recording, Scenario]
     samples, net_index, net_paths = [], [], []
     counts = {"scenarios": float(len(active)), "plans": 0.0, "crashed": 0.0}
     model.eval()
-    lookahead_s = (default_lookahead_s(model.config.smoothing_tau_s) if config.track_lookahead_s is None
-                   else config.track_lookahead_s)
+    lookahead_s = default_lookahead_s(model.config.smoothing_tau_s, config.track_lookahead_s)
     while active:
         for lo in range(0, len(active), ROLLOUT_BATCH):
             chunk = active[lo: lo + ROLLOUT_BATCH]

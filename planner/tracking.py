@@ -29,11 +29,16 @@ TRACK_LOOKAHEAD_S = 1.5
 validation episodes for two runs (docs/results.md, tenth round)."""
 
 
-def default_lookahead_s(smoothing_tau_s: float) -> float:
-    """The tracker's lookahead for a model with that control low-pass: TRACK_LOOKAHEAD_S without
-    one, none (0: the plan itself) with one. Checkpoints trained with the paper's low-pass lag in
-    their turns, and driven faster through the tracker they left the road more often on validation
-    (`collision+offroad` of 2026-12-20 0 % to 10 % of the inD episodes; docs/results.md, tenth round)."""
+def default_lookahead_s(smoothing_tau_s: float, requested_s: float | None = None) -> float:
+    """The tracker's lookahead: ``requested_s`` when given, else the default for a model with that
+    control low-pass: TRACK_LOOKAHEAD_S without one, none (0: the plan itself) with one. Checkpoints
+    trained with the paper's low-pass lag in their turns, and driven faster through the tracker they
+    left the road more often on validation (`collision+offroad` of 2026-12-20 0 % to 10 % of the inD
+    episodes; docs/results.md, tenth round)."""
+    if requested_s is not None:
+        if not requested_s >= 0:
+            raise ValueError(f"track_lookahead_s must be at least 0 s, got {requested_s}")
+        return float(requested_s)
     return 0.0 if smoothing_tau_s > 0 else TRACK_LOOKAHEAD_S
 
 

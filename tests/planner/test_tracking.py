@@ -53,3 +53,10 @@ def test_no_lookahead_hands_over_the_plan_and_first_cuts_the_states():
 def test_the_default_lookahead_is_off_for_a_model_with_the_control_low_pass():
     assert default_lookahead_s(0.0) == TRACK_LOOKAHEAD_S > 0
     assert default_lookahead_s(0.1) == 0.0
+
+
+def test_a_requested_lookahead_overrides_the_default_and_must_not_be_negative():
+    assert default_lookahead_s(0.1, 0.5) == 0.5
+    assert default_lookahead_s(0.0, 0.0) == 0.0
+    with pytest.raises(ValueError, match="at least 0"):
+        default_lookahead_s(0.0, -1.0)
