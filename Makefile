@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install browser demo test test-fast bench lint clean scenarios train train-long train-dropout train-follow checkpoints results
+.PHONY: install browser demo test test-fast bench lint clean scenarios train archive train-long train-dropout train-follow checkpoints results
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -47,6 +47,10 @@ SEEDS ?= 0
 TRAIN_DIR := runs/train
 SAMPLES_DIR := runs/train/samples
 VARIANTS := baseline collision collision+offroad collision+offroad+stuck
+# Finished runs are kept in git, without their optimiser state (about 0.5 MB each), so that a matrix
+# longer than one sitting goes on in a fresh checkout: `make archive` copies every finished run of
+# $(TRAIN_DIR) there (docs/architecture.md).
+ARCHIVE_DIR = docs/results/$(TRAIN_DIR)
 TRAIN_RUNS := $(foreach s,$(SEEDS),$(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s$(s)/finished))
 
 scenarios: $(STAMP)
@@ -55,9 +59,12 @@ scenarios: $(STAMP)
 train: $(TRAIN_RUNS)
 
 # A run is finished when its `finished` stamp is there (conplan train writes it after the last epoch:
-# best.pt appears at the first validation), and an interrupted run goes on from its last.pt.
+# best.pt appears at the first validation), and an interrupted run goes on from its last.pt. A run
+# kept in $(ARCHIVE_DIR) (make archive) is taken from there instead of trained again.
 $(TRAIN_DIR)/%/finished: | scenarios
-	run=$*; dir=$(TRAIN_DIR)/$*; resume=; if [ -f $$dir/last.pt ]; then resume="--resume $$dir/last.pt"; fi; \
+	run=$*; dir=$(TRAIN_DIR)/$*; kept=$(ARCHIVE_DIR)/$*; \
+	if [ -f $$kept/finished ]; then mkdir -p $$dir && cp $$kept/best.pt $$dir/best.pt && touch $$dir/finished && exit 0; fi; \
+	resume=; if [ -f $$dir/last.pt ]; then resume="--resume $$dir/last.pt"; fi; \
 	$(BIN)/conplan train --variant $${run%-s*} --seed $${run##*-s} --data ind,trafficjams \
 	  --epochs $(TRAIN_EPOCHS) --threads 1 --samples-cache $(SAMPLES_DIR) --out $$dir --quiet \
 	  $(CLOSED_LOOP_FLAGS) $(TRAIN_FLAGS) $$resume
@@ -79,6 +86,13 @@ train-dropout:
 train-follow:
 	$(MAKE) train SEEDS=0 TRAIN_DIR=runs/train-follow VARIANTS="baseline collision+offroad+stuck" \
 	  TRAIN_FLAGS="--follow-candidate"
+
+archive: $(STAMP)
+	for stamp in $(TRAIN_DIR)/*/finished; do \
+	  [ -f "$$stamp" ] || continue; run=$$(basename $$(dirname $$stamp)); kept=$(ARCHIVE_DIR)/$$run; \
+	  [ -f $$kept/finished ] && continue; \
+	  mkdir -p $$kept && $(BIN)/conplan export-checkpoint $(TRAIN_DIR)/$$run/best.pt $$kept/best.pt && touch $$kept/finished || exit 1; \
+	done
 
 checkpoints: $(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s0/finished)
 	for v in $(VARIANTS); do \
