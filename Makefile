@@ -47,9 +47,9 @@ SEEDS ?= 0
 TRAIN_DIR := runs/train
 SAMPLES_DIR := runs/train/samples
 VARIANTS := baseline collision collision+offroad collision+offroad+stuck
-# Finished runs are kept in git, without their optimiser state (about 0.5 MB each), so that a matrix
-# longer than one sitting goes on in a fresh checkout: `make archive` copies every finished run of
-# $(TRAIN_DIR) there (docs/architecture.md).
+# Finished runs are kept in git (best.pt without its optimiser state, about 0.5 MB, and the per-epoch
+# metrics.csv), so that a matrix longer than one sitting goes on in a fresh checkout: `make archive`
+# copies every finished run of $(TRAIN_DIR) there (docs/architecture.md).
 ARCHIVE_DIR = docs/results/$(TRAIN_DIR)
 TRAIN_RUNS := $(foreach s,$(SEEDS),$(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s$(s)/finished))
 
@@ -63,7 +63,7 @@ train: $(TRAIN_RUNS)
 # kept in $(ARCHIVE_DIR) (make archive) is taken from there instead of trained again.
 $(TRAIN_DIR)/%/finished: | scenarios
 	run=$*; dir=$(TRAIN_DIR)/$*; kept=$(ARCHIVE_DIR)/$*; \
-	if [ -f $$kept/finished ]; then mkdir -p $$dir && cp $$kept/best.pt $$dir/best.pt && touch $$dir/finished && exit 0; fi; \
+	if [ -f $$kept/finished ]; then mkdir -p $$dir && cp $$kept/best.pt $$kept/metrics.csv $$dir/ && touch $$dir/finished && exit 0; fi; \
 	resume=; if [ -f $$dir/last.pt ]; then resume="--resume $$dir/last.pt"; fi; \
 	$(BIN)/conplan train --variant $${run%-s*} --seed $${run##*-s} --data ind,trafficjams \
 	  --epochs $(TRAIN_EPOCHS) --threads 1 --samples-cache $(SAMPLES_DIR) --out $$dir --quiet \
@@ -91,7 +91,8 @@ archive: $(STAMP)
 	for stamp in $(TRAIN_DIR)/*/finished; do \
 	  [ -f "$$stamp" ] || continue; run=$$(basename $$(dirname $$stamp)); kept=$(ARCHIVE_DIR)/$$run; \
 	  [ -f $$kept/finished ] && continue; \
-	  mkdir -p $$kept && $(BIN)/conplan export-checkpoint $(TRAIN_DIR)/$$run/best.pt $$kept/best.pt && touch $$kept/finished || exit 1; \
+	  mkdir -p $$kept && $(BIN)/conplan export-checkpoint $(TRAIN_DIR)/$$run/best.pt $$kept/best.pt \
+	    && cp $(TRAIN_DIR)/$$run/metrics.csv $$kept/ && touch $$kept/finished || exit 1; \
 	done
 
 checkpoints: $(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s0/finished)
