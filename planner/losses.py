@@ -65,8 +65,9 @@ class LossWeights:
     each off). The first yaw term is round eight's: without it a seed's motion head kept a constant
     first-step yaw rate of -0.011 to +0.008 rad/s, and the runs that drifted right left the road in
     half of their inD episodes (docs/results.md, eighth round); 0 gives the runs before it. The
-    end heading term (eleventh round) is off by default: it halved the recovery overshoot of a
-    4-epoch run, and has not been through the matrix yet."""
+    end heading term is the twelfth round's: seed 0 of `baseline` and `collision+offroad+stuck`
+    with it recovered from a 10 degree turn to 2.0 and 1.7 degrees (3.5 and 3.4 without) and
+    validated in closed loop at 0.808 and 0.850 (0.758 and 0.792); docs/results.md, twelfth round."""
 
     target: float = 0.1
     motion: float = 1.0
@@ -75,7 +76,7 @@ class LossWeights:
     control_change: float = 0.1
     first_yaw: float = 1.0
     target_reach: float = 0.2
-    end_heading: float = 0.0
+    end_heading: float = 1.0
     reward: float = 1.0
     constraint: float = 1.0
     node_completion: float = 1.0
