@@ -50,7 +50,7 @@ VARIANTS := baseline collision collision+offroad collision+offroad+stuck
 # Finished runs are kept in git (best.pt without its optimiser state, about 0.5 MB, and the per-epoch
 # metrics.csv), so that a matrix longer than one sitting goes on in a fresh checkout: `make archive`
 # copies every finished run of $(TRAIN_DIR) there (docs/architecture.md).
-ARCHIVE_DIR = docs/results/$(TRAIN_DIR)
+ARCHIVE_DIR = docs/results/$(notdir $(TRAIN_DIR))
 TRAIN_RUNS := $(foreach s,$(SEEDS),$(foreach v,$(VARIANTS),$(TRAIN_DIR)/$(v)-s$(s)/finished))
 
 scenarios: $(STAMP)

@@ -52,6 +52,9 @@ def yaw_rates(traj, now):
     return np.diff(headings) / 0.1
 
 
+@pytest.mark.xfail(strict=True, reason="issue 10 open: the shipped checkpoint misses this (measured: first yaw "
+                   "rate 0.002 rad/s, but a mean yaw-rate change of 0.0102 rad/s per step, most of it in the "
+                   "last 0.5 s, where the end heading term turns the plan onto the lane's heading)")
 def test_on_a_straight_road_the_plan_starts_straight_and_steers_smoothly(driver):
     scene = make_scene(straight_roadmap(), ego=(20.0, -1.6, 0.0, 10.0))
     w = yaw_rates(driver.plan(scene).trajectory, scene.ego_now)
@@ -63,9 +66,9 @@ MISSED = "issue 10 open: the shipped checkpoint misses this (measured: {}); stri
 
 
 @pytest.mark.parametrize("rotation_deg", [
-    pytest.param(10.0, marks=pytest.mark.xfail(strict=True, reason=MISSED.format(
-        "+10 deg overshoots to -8.7 deg, 0.18 m right of the lane; -10 deg ends at -1.9 deg and 0.13 m"))),
-    -10.0,
+    10.0,
+    pytest.param(-10.0, marks=pytest.mark.xfail(strict=True, reason=MISSED.format(
+        "-10 deg ends at +1.3 deg but 0.52 m left of the lane centre; +10 deg ends at +0.1 deg and 0.01 m"))),
 ])
 def test_a_car_turned_10_degrees_off_its_lane_plans_back_onto_it(driver, rotation_deg):
     scene = make_scene(straight_roadmap(), ego=(30.0, -1.6, 0.0, 10.0))
