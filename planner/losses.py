@@ -67,7 +67,8 @@ class LossWeights:
     half of their inD episodes (docs/results.md, eighth round); 0 gives the runs before it. The
     end heading term is the twelfth round's: seed 0 of `baseline` and `collision+offroad+stuck`
     with it recovered from a 10 degree turn to 2.0 and 1.7 degrees (3.5 and 3.4 without) and
-    validated in closed loop at 0.808 and 0.850 (0.758 and 0.792); docs/results.md, twelfth round."""
+    validated in closed loop at 0.808 and 0.850 (0.758 and 0.792), at the cost of a turn in the
+    plans' last half second; docs/results.md, twelfth round."""
 
     target: float = 0.1
     motion: float = 1.0

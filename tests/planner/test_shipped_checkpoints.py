@@ -52,13 +52,17 @@ def yaw_rates(traj, now):
     return np.diff(headings) / 0.1
 
 
-@pytest.mark.xfail(strict=True, reason="issue 10 open: the shipped checkpoint misses this (measured: first yaw "
-                   "rate 0.002 rad/s, but a mean yaw-rate change of 0.0102 rad/s per step, most of it in the "
-                   "last 0.5 s, where the end heading term turns the plan onto the lane's heading)")
-def test_on_a_straight_road_the_plan_starts_straight_and_steers_smoothly(driver):
+def test_on_a_straight_road_the_plan_starts_straight(driver):
+    scene = make_scene(straight_roadmap(), ego=(20.0, -1.6, 0.0, 10.0))
+    assert abs(yaw_rates(driver.plan(scene).trajectory, scene.ego_now)[0]) < 0.02
+
+
+@pytest.mark.xfail(strict=True, reason="issue 10 open: the shipped checkpoint misses this (measured: a mean "
+                   "yaw-rate change of 0.0102 rad/s per step, most of it in the last 0.5 s, where the end heading "
+                   "term turns the plan onto the lane's heading)")
+def test_on_a_straight_road_the_plan_steers_smoothly(driver):
     scene = make_scene(straight_roadmap(), ego=(20.0, -1.6, 0.0, 10.0))
     w = yaw_rates(driver.plan(scene).trajectory, scene.ego_now)
-    assert abs(w[0]) < 0.02
     assert np.abs(np.diff(w)).mean() < SMOOTH_YAW_CHANGE_RADPS
 
 
