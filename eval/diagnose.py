@@ -142,18 +142,27 @@ def _probed_first_yaw(model, sv, now: np.ndarray, logged_end) -> float:
     return _first_controls(_candidates(out, sv)[2], now, DT_S)[0]
 
 
-def _teacher_end(model, scene, logged_end: np.ndarray, data_config) -> np.ndarray:
-    """The last state (map frame) of the motion head's trajectory to the logged endpoint (teacher
-    forcing, as in training) from ``scene``: where the motion head, not the scoring, ends up."""
+def _forward_to_log(model, scene, logged_end: np.ndarray, data_config):
+    """``scene`` vectorised, the logged endpoint ``logged_end`` (map frame) in its ego frame as a (1, 2)
+    tensor, and the model's output with that endpoint as the teacher target (as in training)."""
     import torch
 
     from planner.dataset import collate_inputs
-    from planner.vectorize import states_to_map_frame, to_ego_frame, vectorize
+    from planner.vectorize import to_ego_frame, vectorize
 
     sv = vectorize(scene, data_config.vectorize)
     end = torch.as_tensor(to_ego_frame(logged_end[None, :2], sv.ego_pose), dtype=torch.float32)
     with torch.inference_mode():
         out = model(collate_inputs([sv]), gt_target=end)
+    return sv, end, out
+
+
+def _teacher_end(model, scene, logged_end: np.ndarray, data_config) -> np.ndarray:
+    """The last state (map frame) of the motion head's trajectory to the logged endpoint (teacher
+    forcing, as in training) from ``scene``: where the motion head, not the scoring, ends up."""
+    from planner.vectorize import states_to_map_frame
+
+    sv, _, out = _forward_to_log(model, scene, logged_end, data_config)
     return states_to_map_frame(out.teacher_trajectory[0, -1:].double().numpy(), sv.ego_pose)[0]
 
 
@@ -192,14 +201,12 @@ def _drive(planner, ls, ego_history: np.ndarray, scenario, recording) -> np.ndar
 def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True) -> dict[str, float]:
     """Every figure measured on logged scenes (all but the closed-loop AUROC); ``recovery=False``
     leaves out the perturbed plans and the 3 s drives (most of the time; their figures are nan)."""
-    import torch
 
-    from planner.dataset import collate_inputs, future_boxes, logged_steps
+    from planner.dataset import future_boxes, logged_steps
     from planner.labels import LabelKinds, constraint_labels
     from planner.recovery import perturb_history
     from planner.scene import DT_S, StateHistory, build_scene
     from planner.train import auroc
-    from planner.vectorize import to_ego_frame, vectorize
 
     cfg = replace(data_config, recovery=replace(data_config.recovery, fraction=0.0))
     acc: dict[str, list[float]] = {k: [] for k in (
@@ -214,10 +221,7 @@ def logged_figures(planner, pairs: Sequence, data_config, recovery: bool = True)
             now = ls.tracks.states[e, ls.step]
             future = ls.tracks.states[e, ls.future]
             scene = build_scene(ls.history, time_s=ls.time_s, scenario=sc, roadmap=rec.roadmap)
-            sv = vectorize(scene, cfg.vectorize)
-            logged_end = torch.as_tensor(to_ego_frame(future[-1:, :2], sv.ego_pose), dtype=torch.float32)
-            with torch.inference_mode():
-                out = planner.model(collate_inputs([sv]), gt_target=logged_end)
+            sv, logged_end, out = _forward_to_log(planner.model, scene, future[-1], cfg)
             keep, traj, chosen = _candidates(out, sv)
             rewards = out.rewards[0].numpy()[keep]
             ade = np.linalg.norm(traj[..., :2] - future[None, :, :2], axis=-1).mean(-1)
