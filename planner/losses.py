@@ -8,6 +8,9 @@
   rates in every scene);
 - control change: the mean squared change of acceleration and yaw rate from step to step, the first
   step against the ego's current controls, on the teacher trajectory and every candidate;
+- yaw change (off by default): Huber on the step-to-step change of the yaw rate in units of
+  ``YAW_CHANGE_UNIT_RADPS``, on the teacher trajectory and every candidate: the control change
+  term's squares leave the small wiggles and the last half second's turn of the plans free;
 - first yaw: Huber on the teacher trajectory's first-step yaw rate against the expert's. Closed
   loop drives only the first 0.1 s of each plan, and the whole-trajectory terms leave a constant
   first-step yaw rate of about 0.01 rad/s free, which 10 Hz replanning integrates into a drift to
@@ -49,6 +52,10 @@ YAW_RATE_CHANGE_SCALE_S = 10.0
 END_HEADING_SCALE_PER_RAD = 50.0
 """The end heading term's unit is 0.02 rad (about 1 degree): an overshoot of 0.1 rad at the end of
 the horizon, which the heading term averages over 30 steps, pulls with a full gradient here."""
+YAW_CHANGE_UNIT_RADPS = 0.01
+"""The yaw change term's unit: a change of 0.01 rad/s per step (the plans' mean of the twelfth round,
+five times the expert's) sits at the Huber loss's bend; the control change term's squares weigh it
+a ten-thousandth of that."""
 FIRST_YAW_SCALE_S = 100.0
 """The first yaw term's unit is 0.01 rad/s, so a bias of that size (it leaves a lane within about
 10 s) sits at the Huber loss's bend and pulls with a full gradient; in units of 0.1 rad/s it sat
@@ -78,6 +85,7 @@ class LossWeights:
     first_yaw: float = 1.0
     target_reach: float = 0.2
     end_heading: float = 1.0
+    yaw_change: float = 0.0
     reward: float = 1.0
     constraint: float = 1.0
     node_completion: float = 1.0
@@ -127,16 +135,33 @@ def speed_loss(teacher: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
     return F.smooth_l1_loss(teacher[..., 3], gt[..., 3])
 
 
+def control_steps(controls: torch.Tensor, current: torch.Tensor) -> torch.Tensor:
+    """Step-to-step change (B, M, T, 2) of controls (B, M, T, 2) ([accel, yaw rate]), the first step
+    against the current controls (B, 2)."""
+    prev = torch.cat([current[:, None, None, :].expand(-1, controls.shape[1], 1, -1), controls[..., :-1, :]], dim=2)
+    return controls - prev
+
+
+def _candidate_mean(per_candidate: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    if mask is None:
+        return per_candidate.mean()
+    return (per_candidate * mask).sum() / mask.sum().clamp(min=1)
+
+
 def control_change_loss(controls: torch.Tensor, current: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
     """Mean squared step-to-step change of controls (B, M, T, 2) ([accel, yaw rate]), the first step
     against the current controls (B, 2); yaw-rate changes scaled by ``YAW_RATE_CHANGE_SCALE_S``.
     ``mask`` (B, M) selects the candidates that count."""
-    prev = torch.cat([current[:, None, None, :].expand(-1, controls.shape[1], 1, -1), controls[..., :-1, :]], dim=2)
-    change = (controls - prev) * controls.new_tensor([1.0, YAW_RATE_CHANGE_SCALE_S])
-    per_candidate = (change ** 2).sum(-1).mean(-1)  # (B, M)
-    if mask is None:
-        return per_candidate.mean()
-    return (per_candidate * mask).sum() / mask.sum().clamp(min=1)
+    change = control_steps(controls, current) * controls.new_tensor([1.0, YAW_RATE_CHANGE_SCALE_S])
+    return _candidate_mean((change ** 2).sum(-1).mean(-1), mask)
+
+
+def yaw_change_loss(controls: torch.Tensor, current: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean Huber of the step-to-step yaw-rate change of controls (B, M, T, 2) in units of
+    ``YAW_CHANGE_UNIT_RADPS``, the first step against the current controls (B, 2), over the
+    candidates of ``mask`` (B, M)."""
+    change = control_steps(controls, current)[..., 1] / YAW_CHANGE_UNIT_RADPS
+    return _candidate_mean(F.smooth_l1_loss(change, torch.zeros_like(change), reduction="none").mean(-1), mask)
 
 
 def end_heading_loss(teacher: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
@@ -237,6 +262,8 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
     learned = out.candidate_mask[:, :m]
     change = 0.5 * (control_change_loss(out.teacher_controls[:, None], inputs.ego_controls)
                     + control_change_loss(out.controls, inputs.ego_controls, learned))
+    yaw_change = 0.5 * (yaw_change_loss(out.teacher_controls[:, None], inputs.ego_controls)
+                        + yaw_change_loss(out.controls, inputs.ego_controls, learned))
     first_yaw = first_yaw_loss(out.teacher_trajectory, gt, logged)
     end_heading = end_heading_loss(out.teacher_trajectory, gt)
     reach = target_reach_loss(out.trajectories[:, :m], out.target_points, out.selected_mask)
@@ -244,10 +271,11 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
     reward = reward_loss(out.rewards, out.candidate_mask, distance, weights.reward_alpha)
     parts = {"target_cls": cls, "target_offset": offset, "motion": motion, "heading": heading, "speed": speed,
              "control_change": change, "first_yaw": first_yaw, "target_reach": reach, "end_heading": end_heading,
-             "reward": reward}
+             "yaw_change": yaw_change, "reward": reward}
     total = (weights.target * (cls + offset) + weights.motion * motion + weights.heading * heading
              + weights.speed * speed + weights.control_change * change + weights.first_yaw * first_yaw
-             + weights.target_reach * reach + weights.end_heading * end_heading + weights.reward * reward)
+             + weights.target_reach * reach + weights.end_heading * end_heading + weights.yaw_change * yaw_change
+             + weights.reward * reward)
     return _add_unsupervised(total, parts, out, labels, weights, balanced_constraint)
 
 

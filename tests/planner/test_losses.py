@@ -13,6 +13,7 @@ from planner.losses import (
     target_loss,
     target_reach_loss,
     trajectory_distance,
+    yaw_change_loss,
 )
 
 
@@ -92,6 +93,21 @@ def test_heading_loss_wraps_and_control_change_starts_from_the_current_controls(
     current = torch.tensor([[0.0, 0.0]])
     # Changes: accel 1 then 0; yaw rate 0 then 0.1 (x10 = 1): mean over the two steps of 1 and 1.
     assert control_change_loss(controls, current).item() == pytest.approx(1.0, rel=1e-6)
+
+
+def test_yaw_change_is_a_huber_on_yaw_rate_steps_in_hundredths_of_a_rad_per_s():
+    current = torch.tensor([[0.5, 0.0]])
+    steady = torch.zeros(1, 1, 4, 2)
+    steady[..., 0] = torch.tensor([1.0, 2.0, 0.0, -1.0])  # acceleration changes do not count
+    assert yaw_change_loss(steady, current).item() == 0.0
+    flick = torch.zeros(1, 2, 4, 2)
+    flick[0, 0, :, 1] = torch.tensor([0.0, 0.0, 0.0, 0.005])  # half a unit: 0.5 * 0.5^2 at one step of 4
+    flick[0, 1, :, 1] = torch.tensor([0.0, 0.0, 0.0, 0.03])  # three units: linear, 3 - 0.5
+    assert yaw_change_loss(flick[:, :1], current).item() == pytest.approx(0.125 / 4, rel=1e-4)
+    assert yaw_change_loss(flick, current, torch.tensor([[False, True]])).item() == pytest.approx(2.5 / 4, rel=1e-4)
+    # The first step is measured from the ego's current yaw rate.
+    turning = torch.full((1, 1, 4, 2), 0.1)
+    assert yaw_change_loss(turning, torch.tensor([[0.1, 0.1]])).item() == pytest.approx(0.0, abs=1e-9)
 
 
 def test_target_reach_is_the_endpoint_huber_over_the_valid_candidates():
