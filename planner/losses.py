@@ -55,7 +55,7 @@ the horizon, which the heading term averages over 30 steps, pulls with a full gr
 YAW_CHANGE_UNIT_RADPS = 0.01
 """The yaw change term's unit: a change of 0.01 rad/s per step (the plans' mean of the twelfth round,
 five times the expert's) sits at the Huber loss's bend (0.5); the control change term's squares give
-it 0.01, and with its weight of 0.1 a thousandth of what one degree of end heading error costs."""
+it 0.01, and with its weight of 0.1 it costs 0.001, a 400th of one degree of end heading error (0.38)."""
 FIRST_YAW_SCALE_S = 100.0
 """The first yaw term's unit is 0.01 rad/s, so a bias of that size (it leaves a lane within about
 10 s) sits at the Huber loss's bend and pulls with a full gradient; in units of 0.1 rad/s it sat
