@@ -45,7 +45,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
         overrides["model"] = replace(ModelConfig(), **dict(args.model_option))
     if (args.recovery_fraction is not None or args.recovery_speed is not None or args.obstacle_fraction is not None
-            or args.follow_candidate):
+            or args.follow_candidate or args.speed_catch_up is not None):
         from dataclasses import replace
 
         from planner.dataset import DataConfig
@@ -58,6 +58,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
             recovery = replace(recovery, fraction=args.recovery_fraction)
         if args.recovery_speed is not None:
             recovery = replace(recovery, max_speed_change_mps=args.recovery_speed)
+        if args.speed_catch_up is not None:
+            recovery = replace(recovery, speed_catch_up_s=args.speed_catch_up)
         if args.obstacle_fraction is not None:
             obstacles = replace(obstacles, fraction=args.obstacle_fraction)
         overrides["data_config"] = replace(data, recovery=recovery, obstacles=obstacles)
@@ -189,6 +191,9 @@ def register(sub) -> None:
                        help="share of moving samples that get a perturbed copy with a way back (default 0.5; 0 = off)")
     train.add_argument("--recovery-speed", type=cli_args.non_negative, default=None, metavar="MPS",
                        help="recovery samples also this much faster or slower than the log (m/s; default 3; 0 = off)")
+    train.add_argument("--speed-catch-up", type=cli_args.non_negative, default=None, metavar="S",
+                       help="the speed-perturbed recovery samples' target makes up the distance gained or lost, "
+                            "back on the logged positions after S seconds (default 0: the logged speed only)")
     train.add_argument("--obstacle-fraction", type=cli_args.fraction, default=None,
                        help="share of moving samples that get a copy with a car standing in the ego's way and "
                             "the stop behind it as the target (default 0.5; 0 = off)")

@@ -138,7 +138,7 @@ def collate_inputs(scenes: Sequence[SceneVectors]) -> ModelInput:
 
 # ------------------------------------------------------------------------------- sample cutting
 
-HASH_OMITTED_DEFAULTS = (("vectorize", "follow_candidate", False),)
+HASH_OMITTED_DEFAULTS = (("vectorize", "follow_candidate", False), ("recovery", "speed_catch_up_s", 0.0))
 """Configuration fields added after sample caches and training runs were made: at these values they
 are left out of the hash, so that those caches stay valid and those runs resumable."""
 
@@ -237,7 +237,8 @@ def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[
             ego_now, way_back = now, ego_future
             if speed_change:
                 states[e] = perturb_speed_history(states[e], speed_change, DT_S)
-                way_back = speed_recovery_future(ego_future, now, speed_change, rec_cfg.return_s, DT_S)
+                way_back = speed_recovery_future(ego_future, now, speed_change, rec_cfg.return_s, DT_S,
+                                                 rec_cfg.speed_catch_up_s)
                 ego_now = states[e, -1]
             states[e] = perturb_history(states[e], offset, rotation)
             bent = StateHistory(history.ids, history.kinds, states, history.sizes, history.valid)

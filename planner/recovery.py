@@ -20,6 +20,10 @@ made faster or slower than the log by up to that much (its history's speeds chan
 that grows over the last second, its positions rebuilt from them), and the target returns to the
 logged speed over ``return_s`` along the logged path. A planner that stalls in a jam while the log
 drives on (or runs faster than the log into the car ahead) has never seen such a state otherwise.
+With ``speed_catch_up_s`` the target also makes up the distance: it is back on the logged positions
+(not only the logged speed) that long after now, so that a car that braked more than its log still
+stops where the log stopped (issue 10: the learned planner's braking compounded over its replans
+and it stopped short of the goal on inD; docs/results.md, thirteenth round).
 """
 
 from __future__ import annotations
@@ -47,12 +51,14 @@ class RecoveryConfig:
     max_rotation_rad: float = math.radians(15.0)
     return_s: float = 2.0  # the lateral error is gone after this long
     max_speed_change_mps: float = 3.0  # speed perturbations: the ego this much faster or slower; 0 = off
+    speed_catch_up_s: float = 0.0  # the speed target is back on the logged positions after this long; 0 = off
     seed: int = 0
 
     def __post_init__(self):
         if not 0.0 <= self.fraction <= 1.0:
             raise ValueError(f"RecoveryConfig.fraction must be in [0, 1], got {self.fraction}")
-        if self.max_offset_m < 0 or self.max_rotation_rad < 0 or not self.return_s > 0 or self.max_speed_change_mps < 0:
+        if (self.max_offset_m < 0 or self.max_rotation_rad < 0 or not self.return_s > 0 or self.max_speed_change_mps < 0
+                or self.speed_catch_up_s < 0):
             raise ValueError(f"bad RecoveryConfig: {self}")
 
 
@@ -115,12 +121,22 @@ def perturb_speed_history(states: np.ndarray, change_mps: float, dt_s: float) ->
 
 
 def speed_recovery_future(future: np.ndarray, now: np.ndarray, change_mps: float, return_s: float,
-                          dt_s: float) -> np.ndarray:
+                          dt_s: float, catch_up_s: float = 0.0) -> np.ndarray:
     """The logged future (T, 4) of a car now at ``now`` (4,) driven instead by the same car
     ``change_mps`` faster: its speed returns to the logged one over ``return_s`` (smoothstep), and it
-    moves along the logged path (straight on beyond its end) by the distance those speeds cover."""
+    moves along the logged path (straight on beyond its end) by the distance those speeds cover.
+    With ``catch_up_s`` > 0 its speed differs from the logged one by ``change_mps`` g'(t) instead,
+    g(t) = C (u - 6 u^3 + 8 u^4 - 3 u^5), u = t / C up to C = ``catch_up_s``: the speed error starts
+    at ``change_mps``, changes sign, and the distance gained or lost, ``change_mps`` g(t), is 0 again
+    at C, with no jump in acceleration at either end (where the speed would fall below 0 it is 0, and
+    the car ends that much short); the acceleration peaks at 3.94 ``change_mps`` / C, 3.9 m/s^2 for
+    3 m/s made up over 3 s."""
     t = dt_s * np.arange(1, len(future) + 1)
-    speed = np.maximum(future[:, 3] + change_mps * (1.0 - _smoothstep(t / return_s)), 0.0)
+    if catch_up_s > 0:
+        u = np.minimum(t / catch_up_s, 1.0)
+        speed = np.maximum(future[:, 3] + change_mps * (1.0 - 18.0 * u**2 + 32.0 * u**3 - 15.0 * u**4), 0.0)
+    else:
+        speed = np.maximum(future[:, 3] + change_mps * (1.0 - _smoothstep(t / return_s)), 0.0)
     v0 = max(float(now[3]) + change_mps, 0.0)
     s = np.cumsum(0.5 * (np.concatenate([[v0], speed[:-1]]) + speed) * dt_s)
     path = np.concatenate([now[None, :3], future[:, :3]])

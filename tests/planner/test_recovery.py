@@ -67,6 +67,34 @@ def test_a_speed_perturbed_car_returns_to_the_logged_speed_along_the_logged_path
     np.testing.assert_allclose(np.diff(back[:, 0]), 0.5 * (back[1:, 3] + back[:-1, 3]) * DT, atol=1e-9)
 
 
+@pytest.mark.parametrize("change", [-3.0, 2.0])
+def test_with_catch_up_a_speed_perturbed_car_is_back_on_the_logged_positions_after_the_catch_up_time(change):
+    hist = constant_history(20.0, -1.6, 0.0, 10.0)
+    logged = logged_future()
+    keep = speed_recovery_future(logged, hist[-1], change, 2.0, DT)
+    back = speed_recovery_future(logged, hist[-1], change, 2.0, DT, catch_up_s=2.0)
+    assert back[0, 3] == pytest.approx(10.0 + change, abs=0.15)  # no jump in acceleration at the start
+    np.testing.assert_allclose(back[20:, 3], 10.0)
+    np.testing.assert_allclose(back[19:, :3], logged[19:, :3], atol=0.02)  # the distance is made up
+    # Without it the car stays about change x 1 s (half the return time) behind or ahead of its log.
+    assert keep[-1, 0] - logged[-1, 0] == pytest.approx(change * 1.0, rel=0.1)
+    assert (back[:, 3] > 10.0).any() if change < 0 else (back[:, 3] < 10.0).any()  # it caught up
+    np.testing.assert_allclose(np.diff(back[:, 0]), 0.5 * (back[1:, 3] + back[:-1, 3]) * DT, atol=1e-9)
+    peak = np.abs(np.diff(np.concatenate([[10.0 + change], back[:, 3]]))).max() / DT
+    assert peak < abs(change) * 3.94 / 2.0 + 0.05  # the polynomial's peak acceleration
+
+
+def test_catch_up_leaves_the_cache_key_of_the_runs_before_it():
+    from dataclasses import replace
+
+    from planner.dataset import DataConfig, hashed_config
+
+    config = DataConfig()
+    assert "speed_catch_up_s" not in hashed_config(config)["recovery"]
+    on = replace(config, recovery=replace(config.recovery, speed_catch_up_s=3.0))
+    assert hashed_config(on)["recovery"]["speed_catch_up_s"] == 3.0
+
+
 def test_the_speed_change_is_drawn_only_when_it_is_on():
     off, on = RecoveryConfig(max_speed_change_mps=0.0), RecoveryConfig(max_speed_change_mps=2.0)
     a = [draw_perturbation(off, np.random.default_rng(1)) for _ in range(3)]
