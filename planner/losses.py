@@ -75,7 +75,9 @@ class LossWeights:
     end heading term is the twelfth round's: seed 0 of `baseline` and `collision+offroad+stuck`
     with it recovered from a 10 degree turn to 2.0 and 1.7 degrees (3.5 and 3.4 without) and
     validated in closed loop at 0.808 and 0.850 (0.758 and 0.792), at the cost of a turn in the
-    plans' last half second; docs/results.md, twelfth round."""
+    plans' last half second; docs/results.md, twelfth round. The yaw change term stays off: on seed 0
+    of `collision+offroad+stuck` it smoothed the plans (yaw-rate change 14 to 1-4 times the expert's)
+    and slowed the recovery from a perturbation as much (docs/results.md, thirteenth round)."""
 
     target: float = 0.1
     motion: float = 1.0
