@@ -1,33 +1,49 @@
 """At each episode's first plan (the ego still on its log): 3-s travel of the chosen plan, of the longest
-candidate and of the candidate nearest the log, against the log's own."""
+candidate and of the candidate nearest the log, against the log's own.
+
+    python docs/results/r13/takeover.py runs/val-ana learned-cos
+"""
+
 import sys
-import numpy as np, pandas as pd
+
+import numpy as np
+import pandas as pd
+
 from eval.store import ResultsStore
 from sumo_scenarios.catalog import resolve_scenario
-root, label = sys.argv[1], sys.argv[2]
-st = ResultsStore(root)
-d = pd.read_parquet(f"{root}/episodes.parquet")
-rows = []
-for r in d[d.planner_name.str.startswith("learned") if "planner_name" in d else d.planner.str.startswith("learned")].itertuples():
-    key = f"{r.scenario_id.replace('/', '+')}__{label}__{r.traffic}__s{r.seed}"
-    s = st.read_steps(key)
-    rec, sc = resolve_scenario(r.scenario_id)
-    tr = rec.tracks(0.1); e = tr.index(sc.ego_id)
-    k0 = s.plan_steps[0]
-    t_abs = s.time_s[k0]
-    j = int(round((t_abs - tr.t0_s) / 0.1))
-    log = tr.states[e, j + 1: j + 31, :2]
-    cand = s.candidates[0, : s.n_candidates[0]]
-    travel = lambda xy: np.linalg.norm(xy[-1] - s.ego_states[k0, :2])
-    dist = np.array([travel(c[:, :2]) for c in cand])
-    D = ((cand[:, : len(log), :2] - log[None]) ** 2).sum((-1, -2))
-    rows.append(dict(scenario=r.scenario_id, success=bool(r.success), v0=s.ego_states[k0, 3], log=travel(log), chosen=dist[s.chosen[0]],
-                     longest=dist.max(), nearest=dist[np.argmin(D)], chosen_is_nearest=s.chosen[0] == np.argmin(D)))
-t = pd.DataFrame(rows)
-pd.set_option("display.width", 200)
-print(t.round(2).to_string(index=False))
-print("chosen/log median %.2f, nearest/log %.2f, longest/log %.2f, chosen is nearest %.2f" % (
-    (t.chosen / t.log).median(), (t.nearest / t.log).median(), (t.longest / t.log).median(), t.chosen_is_nearest.mean()))
-moving = t[t.log > 5]
-print("log > 5 m: n %d, chosen shorter than log by > 20%%: %d, longest shorter than log by > 10%%: %d" % (
-    len(moving), int((moving.chosen < 0.8 * moving.log).sum()), int((moving.longest < 0.9 * moving.log).sum())))
+
+
+def travel(xy: np.ndarray, start: np.ndarray) -> float:
+    return float(np.linalg.norm(xy[-1] - start))
+
+
+def main(root: str, label: str) -> None:
+    store = ResultsStore(root)
+    episodes = pd.read_parquet(f"{root}/episodes.parquet")
+    rows = []
+    for r in episodes[episodes.planner.str.startswith("learned")].itertuples():
+        steps = store.read_steps(f"{r.scenario_id.replace('/', '+')}__{label}__{r.traffic}__s{r.seed}")
+        recording, scenario = resolve_scenario(r.scenario_id)
+        tracks = recording.tracks(0.1)
+        ego = tracks.index(scenario.ego_id)
+        k0 = steps.plan_steps[0]
+        j = int(round((steps.time_s[k0] - tracks.t0_s) / 0.1))
+        log = tracks.states[ego, j + 1: j + 31, :2]
+        start = steps.ego_states[k0, :2]
+        cand = steps.candidates[0, : steps.n_candidates[0]]
+        dist = np.array([travel(c[:, :2], start) for c in cand])
+        nearest = int(np.argmin(((cand[:, : len(log), :2] - log[None]) ** 2).sum((-1, -2))))
+        rows.append({"scenario": r.scenario_id, "success": bool(r.success), "v0": steps.ego_states[k0, 3],
+                     "log": travel(log, start), "chosen": dist[steps.chosen[0]], "longest": dist.max(),
+                     "nearest": dist[nearest], "chosen_is_nearest": steps.chosen[0] == nearest})
+    t = pd.DataFrame(rows)
+    print(t.round(2).to_string(index=False))
+    print(f"chosen/log median {(t.chosen / t.log).median():.2f}, nearest/log {(t.nearest / t.log).median():.2f}, "
+          f"longest/log {(t.longest / t.log).median():.2f}, chosen is nearest {t.chosen_is_nearest.mean():.2f}")
+    moving = t[t.log > 5]
+    print(f"log > 5 m: n {len(moving)}, chosen shorter than log by > 20%: {int((moving.chosen < 0.8 * moving.log).sum())}, "
+          f"longest shorter than log by > 10%: {int((moving.longest < 0.9 * moving.log).sum())}")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:3])
