@@ -33,10 +33,17 @@ import numpy as np
 
 from planner.kinematics import DEFAULT_LIMITS, BicycleLimits
 from planner.plan import Plan
-from planner.rules.rollout_kernel import follow_kernel, limits_array, project_points
+from planner.rules.rollout_kernel import (
+    follow_kernel,
+    limits_array,
+    obstacle_frame,
+    project_points,
+    reference_table,
+    window_profile,
+)
 from planner.rules.signal_stop import stop_array
 from planner.scene import HORIZON_S, Scene
-from sumo_scenarios.geometry import box_corners, hermite_to_zero, wrap_angle
+from sumo_scenarios.geometry import box_corners, wrap_angle
 from sumo_scenarios.route import Polyline
 
 IDM_HEADWAY_S = 1.5
@@ -129,20 +136,14 @@ class PathWindow:
 def path_window(route: Polyline, s_from_m: float, s_to_m: float) -> PathWindow:
     """The stretch [s_from, s_to] of a route (extended straight beyond its ends) as a PathWindow."""
     s = np.arange(s_from_m, s_to_m + PATH_SPACING_M, PATH_SPACING_M)
-    xy = route.interpolate(s)
-    # Central differences: smoother at the route's vertices than segment headings.
-    dx, dy = np.gradient(xy[:, 0]), np.gradient(xy[:, 1])
-    heading = np.unwrap(np.arctan2(dy, dx))
+    # Central differences (smoother at the route's vertices than segment headings), the curvature
+    # averaged over CURVATURE_SMOOTHING_M, the limit lowered in curves; the desired speed is the
+    # highest from which every later limit is reachable at the preview deceleration:
+    # v(s)^2 = min over s' >= s of (limit(s')^2 + 2 b (s' - s)); beyond the route's end the limit is
+    # 0 (the known road ends with the route: stop there, do not guess on).
     width = max(1, round(CURVATURE_SMOOTHING_M / PATH_SPACING_M))
-    curvature = np.convolve(np.gradient(heading, s), np.full(width, 1.0 / width), mode="same")
-    limit = route.speed_limit(np.clip(s, 0.0, route.length_m))
-    limit[s > route.length_m] = 0.0  # the known road ends with the route: stop there, do not guess on
-    limit = np.minimum(limit, np.sqrt(CURVE_LAT_ACCEL_MPS2 / np.maximum(np.abs(curvature), 1e-9)))
-    # Highest speed from which every later limit is reachable at the preview deceleration:
-    # v(s)^2 = min over s' >= s of (limit(s')^2 + 2 b (s' - s)), a reversed running minimum.
-    reach = limit**2 + 2.0 * LIMIT_PREVIEW_DECEL_MPS2 * s
-    running_min = np.minimum.accumulate(reach[::-1])[::-1]
-    desired = np.sqrt(np.maximum(running_min - 2.0 * LIMIT_PREVIEW_DECEL_MPS2 * s, 0.0))
+    xy, heading, curvature, desired = window_profile(
+        s, route.s_m, route.xy, route.speed_limit_mps, width, CURVE_LAT_ACCEL_MPS2, LIMIT_PREVIEW_DECEL_MPS2)
     return PathWindow(s, xy, heading, curvature, desired)
 
 
@@ -169,12 +170,10 @@ class PathObstacles:
 
 def path_obstacles(window: PathWindow, boxes: np.ndarray, speeds_mps: np.ndarray) -> PathObstacles:
     """Project agent boxes (A, 5) with speeds (A,) onto the window; invalid (NaN) boxes must be dropped."""
-    s_c, _ = window.project(boxes[:, :2])
-    s_corner, d_corner = window.project(box_corners(boxes))  # (A, 4)
-    path_heading = np.interp(s_c, window.s_m, window.heading_rad)
     # Oncoming agents are treated as stopped: IDM has no notion of a negative leader speed.
-    along = np.maximum(speeds_mps * np.cos(wrap_angle(boxes[:, 2] - path_heading)), 0.0)
-    return PathObstacles(s_c, s_corner.min(-1), d_corner.min(-1), d_corner.max(-1), along)
+    boxes = np.ascontiguousarray(boxes, dtype=float)
+    return PathObstacles(*obstacle_frame(boxes, box_corners(boxes), np.ascontiguousarray(speeds_mps, dtype=float),
+                                         window.s_m, window.xy, window._seg_dir, window._seg_len, window.heading_rad))
 
 
 def scene_obstacles(scene: Scene, window: PathWindow) -> tuple[PathObstacles, np.ndarray]:
@@ -239,16 +238,8 @@ def _reference_table(window: PathWindow, state0: np.ndarray, s0_m: float, d0_m: 
     blend_m = max(float(state0[3]) * BLEND_TIME_S, BLEND_MIN_M)
     start_error = wrap_angle(state0[2] - np.interp(s0_m, window.s_m, window.heading_rad))
     tangent = blend_m * np.tan(np.clip(start_error, -1.0, 1.0))  # Hermite tangent: slope x length
-    shift = (d0_m - offsets)[:, None]  # (N, 1) what the blend removes
-    u = np.clip((window.s_m - s0_m) / blend_m, 0.0, 1.0)  # (P,)
-    inside = window.s_m - s0_m < blend_m
-    blend, d_blend, dd_blend = hermite_to_zero(u, shift, tangent)
-    ref = offsets[:, None] + blend
-    slope = d_blend / blend_m
-    curvature = np.where(inside, dd_blend / blend_m**2, 0.0)
-    heading = window.heading_rad + np.arctan(slope)
-    desired = fractions[:, None] * window.desired_speed_mps
-    return np.stack([ref, heading, window.curvature_1pm + curvature, desired], axis=-1)
+    return reference_table(window.s_m, window.heading_rad, window.curvature_1pm, window.desired_speed_mps,
+                           s0_m, blend_m, tangent, d0_m, offsets, fractions)
 
 
 def route_lane_width_m(scene: Scene) -> float:

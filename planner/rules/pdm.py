@@ -34,10 +34,10 @@ from planner.kinematics import BicycleLimits
 from planner.plan import Plan, selection_probabilities
 from planner.rules.constant_velocity import constant_velocity_states
 from planner.rules.idm import RULE_LIMITS, follow_paths, scene_obstacles, window_around
-from planner.rules.rollout_kernel import circle_pairs, comfort_flags
+from planner.rules.rollout_kernel import at_fault_hits, comfort_flags
 from planner.rules.signal_stop import stop_array
 from planner.scene import HORIZON_S, Scene
-from sumo_scenarios.geometry import boxes_offroad, boxes_overlap
+from sumo_scenarios.geometry import CONTACT_TOLERANCE_M, boxes_offroad
 
 PDM_LATERAL_OFFSETS_M = (0.0, -1.0, 1.0)
 PDM_SPEED_FRACTIONS = (1.0, 0.8, 0.6, 0.4, 0.2)
@@ -89,27 +89,6 @@ class ProposalScores:
         return int(np.argmax(self.first_violation_step))
 
 
-def _at_fault_contacts(ego: np.ndarray, ego_size: np.ndarray, agent_boxes: np.ndarray) -> np.ndarray:
-    """Contacts (J, N, T, A) of ego states (J, N, T, 4) with agent boxes (J, T, A, 5) that the ego causes.
-
-    After nuPlan's at-fault rule: a standing ego, or an agent whose centre is behind the ego's rear
-    (it drove into the ego from behind), does not count. Only the pairs whose circumscribed
-    circles meet (found by a compiled loop) go through the separating-axis test. J stacks several checks (the plan itself and
-    its time-to-collision projections) into one pass.
-    """
-    j, n, t, a = circle_pairs(np.ascontiguousarray(ego), np.ascontiguousarray(agent_boxes), float(np.hypot(*ego_size)))
-    contact = np.zeros(ego.shape[:-1] + agent_boxes.shape[2:3], dtype=bool)
-    if len(n):
-        pose = ego[j, n, t]
-        ego_boxes = np.concatenate([pose[:, :3], np.broadcast_to(ego_size, (len(n), 2))], axis=-1)
-        cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-        offset = agent_boxes[j, t, a, :2] - pose[:, :2]
-        behind = offset[:, 0] * cos + offset[:, 1] * sin <= -ego_size[0] / 2.0
-        standing = pose[:, 3] <= STOPPED_SPEED_MPS
-        contact[j, n, t, a] = boxes_overlap(ego_boxes, agent_boxes[j, t, a]) & ~behind & ~standing
-    return contact
-
-
 def score_proposals(
     states: np.ndarray,
     state0: np.ndarray,
@@ -134,24 +113,21 @@ def score_proposals(
     near = np.linalg.norm(agent_states[:, :2] - state0[:2], axis=1) <= ego_reach + agent_reach + radii
     agent_states, agent_sizes = agent_states[near], agent_sizes[near]
     future = constant_velocity_states(agent_states, steps + max(ttc_steps), dt_s)  # (A, T + K, 4)
-    sizes = np.broadcast_to(agent_sizes[:, None], future.shape[:-1] + (2,))
-    agent_boxes = np.concatenate([future[..., :3], sizes], axis=-1).swapaxes(0, 1)  # (T + K, A, 5)
 
-    # The plan itself (j = 0) and, for the time to collision, the ego projected at constant
-    # velocity k steps ahead from every step against the agents k steps later (j = 1, 2, ...).
-    egos = np.repeat(states[None], 1 + len(ttc_steps), axis=0)
-    dist = states[..., 3] * np.array(ttc_steps, dtype=float)[:, None, None] * dt_s
-    egos[1:, ..., 0] += dist * np.cos(states[..., 2])
-    egos[1:, ..., 1] += dist * np.sin(states[..., 2])
-    windows = np.stack([agent_boxes[k:k + steps] for k in (0, *ttc_steps)])
-    contacts = _at_fault_contacts(egos, ego_size, windows)  # (J, N, T, A)
-    collides = contacts[0].any(axis=-1)  # (N, T)
+    # Contacts the ego causes (nuPlan's at-fault rule: a standing ego, or an agent whose centre is
+    # behind the ego's rear, i.e. it drove into the ego, does not count), for the plan itself
+    # (j = 0) and, for the time to collision, the ego projected at constant velocity k steps ahead
+    # from every step against the agents k steps later (j = 1, 2, ...).
+    hits = at_fault_hits(np.ascontiguousarray(states, dtype=float), np.array((0, *ttc_steps)), float(dt_s),
+                         future, np.ascontiguousarray(agent_sizes, dtype=float), ego_size,
+                         CONTACT_TOLERANCE_M, STOPPED_SPEED_MPS)  # (J, N, T)
+    collides = hits[0]
     ego_boxes = np.concatenate([states[..., :3], np.broadcast_to(ego_size, (n, steps, 2))], axis=-1)
     offroad = boxes_offroad(drivable_area, ego_boxes, PDM_OFFROAD_TOLERANCE_M)
     violation = collides | offroad
     multiplicative = (~violation.any(axis=1)).astype(float)
     first_violation = np.where(violation.any(axis=1), np.argmax(violation, axis=1), steps)
-    ttc_hit = contacts[1:].any(axis=(0, 2, 3))
+    ttc_hit = hits[1:].any(axis=(0, 2))
 
     comfort = comfort_flags(np.ascontiguousarray(states, dtype=float), float(state0[3]), float(state0[2]), dt_s,
                             COMFORT_MAX_ACCEL_MPS2, COMFORT_MAX_DECEL_MPS2, COMFORT_MAX_JERK_MPS3,

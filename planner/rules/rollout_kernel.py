@@ -5,8 +5,8 @@ the car), so numpy can only vectorise within a step, and with a handful of propo
 overhead (about 70 array operations per step) was the whole cost of a plan: 3-10 ms. Compiled, the
 same formulas, in the same order, cost microseconds. What each line computes is documented in
 ``planner.rules.idm`` (controllers) and ``planner.kinematics`` (the bicycle step); this module only
-spells them out per proposal. pdm's scoring loops live here too (the circle broad phase of its
-collision test, its comfort test): on 15 proposals of 30 steps numpy's per-call overhead was most of
+spells them out per proposal. pdm's scoring loops live here too (its at-fault collision and
+time-to-collision test, its comfort test): on 15 proposals of 30 steps numpy's per-call overhead was most of
 their cost. Compiled once and cached on disk (``cache=True``).
 """
 
@@ -18,6 +18,10 @@ import numpy as np
 from numba import njit
 
 from planner.kinematics import BicycleLimits
+from sumo_scenarios.geometry import hermite_to_zero
+
+_hermite = njit(cache=True)(hermite_to_zero)
+"""The lateral blend's cubic, compiled from the same source for one point at a time."""
 
 
 def limits_array(limits: BicycleLimits) -> np.ndarray:
@@ -138,32 +142,59 @@ def follow_kernel(table, s_m, xy, seg_dir, seg_len, spacing, state0, s0, d0, fol
 
 
 @njit(cache=True)
-def circle_pairs(ego, agent_boxes, ego_diag):
-    """(j, n, t, a) of the ego states (J, N, T, 4) and agent boxes (J, T, A, 5) whose circumscribed
-    circles meet (``pdm._at_fault_contacts``' broad phase; NaN boxes never do)."""
-    n_j, n_n, n_t = ego.shape[0], ego.shape[1], ego.shape[2]
-    n_a = agent_boxes.shape[2]
-    reach2 = np.empty((n_j, n_t, n_a))
+def _boxes_overlap(ax, ay, ah, al, aw, bx, by, bh, bl, bw, tol) -> bool:
+    """``sumo_scenarios.geometry._separating_axes_overlap`` of one pair of boxes, the same
+    comparisons in the same order (the canonical, vectorised test stays there)."""
+    ca, sa = math.cos(ah), math.sin(ah)
+    cb, sb = math.cos(bh), math.sin(bh)
+    dx, dy = bx - ax, by - ay
+    hla, hwa, hlb, hwb = al / 2.0, aw / 2.0, bl / 2.0, bw / 2.0
+    cos_rel = abs(ca * cb + sa * sb)
+    sin_rel = abs(sa * cb - ca * sb)
+    if abs(dx * ca + dy * sa) > hla + hlb * cos_rel + hwb * sin_rel + tol:
+        return False
+    if abs(-dx * sa + dy * ca) > hwa + hlb * sin_rel + hwb * cos_rel + tol:
+        return False
+    if abs(dx * cb + dy * sb) > hlb + hla * cos_rel + hwa * sin_rel + tol:
+        return False
+    return abs(-dx * sb + dy * cb) <= hwb + hla * sin_rel + hwa * cos_rel + tol
+
+
+@njit(cache=True)
+def at_fault_hits(states, shift_steps, dt_s, agent_future, agent_sizes, ego_size, tol, stopped_speed):
+    """(J, N, T) whether ego state ``states[n, t]`` (N, T, 4), moved on at constant velocity
+    ``shift_steps[j]`` steps, touches an agent at step ``t + shift_steps[j]`` of its future
+    (A, T + K, 4) in a contact the ego causes (``pdm._at_fault_contacts``: not while standing, not
+    with an agent whose centre is behind the ego's rear). A circle test first; NaN agents never touch."""
+    n_j, n_n, n_t, n_a = len(shift_steps), states.shape[0], states.shape[1], agent_future.shape[0]
+    ego_l, ego_w = ego_size[0], ego_size[1]
+    ego_diag = math.hypot(ego_l, ego_w)
+    reach2 = np.empty(n_a)
+    for a in range(n_a):
+        reach2[a] = ((ego_diag + math.hypot(agent_sizes[a, 0], agent_sizes[a, 1])) / 2.0) ** 2
+    out = np.zeros((n_j, n_n, n_t), dtype=np.bool_)
     for j in range(n_j):
-        for t in range(n_t):
-            for a in range(n_a):
-                r = (ego_diag + math.hypot(agent_boxes[j, t, a, 3], agent_boxes[j, t, a, 4])) / 2.0
-                reach2[j, t, a] = r**2
-    count = 0
-    for pass_ in range(2):
-        if pass_ == 1:
-            out = np.empty((4, count), dtype=np.int64)
-            count = 0
-        for j in range(n_j):
-            for n in range(n_n):
-                for t in range(n_t):
-                    ex, ey = ego[j, n, t, 0], ego[j, n, t, 1]
-                    for a in range(n_a):
-                        dx, dy = agent_boxes[j, t, a, 0] - ex, agent_boxes[j, t, a, 1] - ey
-                        if dx**2 + dy**2 <= reach2[j, t, a]:
-                            if pass_ == 1:
-                                out[0, count], out[1, count], out[2, count], out[3, count] = j, n, t, a
-                            count += 1
+        k = shift_steps[j]
+        for n in range(n_n):
+            for t in range(n_t):
+                ex, ey, h, v = states[n, t, 0], states[n, t, 1], states[n, t, 2], states[n, t, 3]
+                if v <= stopped_speed:
+                    continue
+                if k > 0:
+                    dist = v * float(k) * dt_s
+                    ex, ey = ex + dist * math.cos(h), ey + dist * math.sin(h)
+                ch, sh = math.cos(h), math.sin(h)
+                for a in range(n_a):
+                    bx, by = agent_future[a, t + k, 0], agent_future[a, t + k, 1]
+                    dx, dy = bx - ex, by - ey
+                    if not dx**2 + dy**2 <= reach2[a]:
+                        continue
+                    if dx * ch + dy * sh <= -ego_l / 2.0:
+                        continue
+                    if _boxes_overlap(ex, ey, h, ego_l, ego_w, bx, by, agent_future[a, t + k, 2],
+                                      agent_sizes[a, 0], agent_sizes[a, 1], tol):
+                        out[j, n, t] = True
+                        break
     return out
 
 
@@ -187,3 +218,136 @@ def comfort_flags(states, speed0, heading0, dt_s, max_accel, max_decel, max_jerk
             speed, heading, accel = v, h, a
         out[p] = 1.0 if ok else 0.0
     return out
+
+
+@njit(cache=True)
+def _interp_extrapolate(x: float, sp, vp) -> float:
+    """``sumo_scenarios.route._interp_extrapolate`` at one point: numpy's interp inside, the end
+    segments extended beyond."""
+    n = len(sp)
+    if n < 2:
+        return vp[0]
+    if x < sp[0]:
+        return vp[0] + (x - sp[0]) * (vp[1] - vp[0]) / (sp[1] - sp[0])
+    if x > sp[n - 1]:
+        return vp[n - 1] + (x - sp[n - 1]) * (vp[n - 1] - vp[n - 2]) / (sp[n - 1] - sp[n - 2])
+    j = np.searchsorted(sp, x, side="right") - 1
+    if j >= n - 1 or sp[j] == x:
+        return vp[j]
+    slope = (vp[j + 1] - vp[j]) / (sp[j + 1] - sp[j])
+    return slope * (x - sp[j]) + vp[j]
+
+
+@njit(cache=True)
+def _central_gradient(f, s):
+    """``np.gradient(f, s)`` (edge order 1): the uniform formula where every spacing is equal, as numpy
+    decides, the non-uniform one otherwise."""
+    p = len(f)
+    out = np.empty(p)
+    uniform = True
+    for i in range(1, p - 1):
+        uniform &= (s[i + 1] - s[i]) == (s[1] - s[0])
+    if uniform:
+        dx = s[1] - s[0]
+        for i in range(1, p - 1):
+            out[i] = (f[i + 1] - f[i - 1]) / (2.0 * dx)
+    else:
+        for i in range(1, p - 1):
+            dx1, dx2 = s[i] - s[i - 1], s[i + 1] - s[i]
+            a = -dx2 / (dx1 * (dx1 + dx2))
+            b = (dx2 - dx1) / (dx1 * dx2)
+            c = dx1 / (dx2 * (dx1 + dx2))
+            out[i] = a * f[i - 1] + b * f[i] + c * f[i + 1]
+    out[0] = (f[1] - f[0]) / (s[1] - s[0])
+    out[p - 1] = (f[p - 1] - f[p - 2]) / (s[p - 1] - s[p - 2])
+    return out
+
+
+@njit(cache=True)
+def window_profile(s, route_s, route_xy, route_limit, smoothing_width, curve_accel, preview_decel):
+    """``idm.path_window``'s arrays at arc lengths ``s`` (P,) of a route (its arc lengths, points and
+    speed limits): points (P, 2), unwrapped heading, smoothed curvature and desired speed (P,), the
+    same formulas in the same order (numpy's gradient, unwrap and 'same' convolution spelt out)."""
+    p, n = len(s), len(route_s)
+    xy = np.empty((p, 2))
+    for i in range(p):
+        xy[i, 0] = _interp_extrapolate(s[i], route_s, route_xy[:, 0])
+        xy[i, 1] = _interp_extrapolate(s[i], route_s, route_xy[:, 1])
+    heading = np.empty(p)
+    for i in range(p):
+        lo, hi = max(i - 1, 0), min(i + 1, p - 1)
+        scale = 1.0 if hi - lo == 1 else 2.0
+        heading[i] = math.atan2((xy[hi, 1] - xy[lo, 1]) / scale, (xy[hi, 0] - xy[lo, 0]) / scale)
+    correction = 0.0
+    raw_prev = heading[0]
+    for i in range(1, p):
+        raw = heading[i]
+        dd = raw - raw_prev
+        ddmod = (dd + math.pi) % (2.0 * math.pi) - math.pi
+        if ddmod == -math.pi and dd > 0:
+            ddmod = math.pi
+        if abs(dd) >= math.pi:
+            correction += ddmod - dd
+        heading[i] = raw + correction
+        raw_prev = raw
+    rate = _central_gradient(heading, s)
+    curvature = np.zeros(p)
+    first = smoothing_width // 2
+    for i in range(p):
+        total = 0.0
+        for m in range(i - first, i - first + smoothing_width):
+            if 0 <= m < p:
+                total += rate[m] * (1.0 / smoothing_width)
+        curvature[i] = total
+    length = route_s[n - 1]
+    two_b = 2.0 * preview_decel
+    reach = np.empty(p)
+    for i in range(p):
+        idx = min(max(np.searchsorted(route_s, min(max(s[i], 0.0), length), side="right") - 1, 0), n - 1)
+        limit = 0.0 if s[i] > length else route_limit[idx]
+        limit = min(limit, math.sqrt(curve_accel / max(abs(curvature[i]), 1e-9)))
+        reach[i] = limit * limit + two_b * s[i]
+    desired = np.empty(p)
+    running = np.inf
+    for i in range(p - 1, -1, -1):
+        running = min(running, reach[i])
+        desired[i] = math.sqrt(max(running - two_b * s[i], 0.0))
+    return xy, heading, curvature, desired
+
+
+@njit(cache=True)
+def reference_table(s_m, heading, curvature, desired, s0, blend_m, tangent, d0, offsets, fractions):
+    """``idm._reference_table`` (N, P, 4) on a window's arc lengths, heading, curvature and desired
+    speed (P,): per proposal and point the reference offset, heading, curvature and desired speed,
+    the blend from the ego's offset ``d0`` with Hermite ``tangent`` over ``blend_m`` of driving."""
+    n, p = len(offsets), len(s_m)
+    out = np.empty((n, p, 4))
+    for q in range(n):
+        shift = d0 - offsets[q]
+        for i in range(p):
+            u = min(max((s_m[i] - s0) / blend_m, 0.0), 1.0)
+            blend, d_blend, dd_blend = _hermite(u, shift, tangent)
+            out[q, i, 0] = offsets[q] + blend
+            out[q, i, 1] = heading[i] + math.atan(d_blend / blend_m)
+            bend = dd_blend / blend_m**2 if s_m[i] - s0 < blend_m else 0.0
+            out[q, i, 2] = curvature[i] + bend
+            out[q, i, 3] = fractions[q] * desired[i]
+    return out
+
+
+@njit(cache=True)
+def obstacle_frame(boxes, corners, speeds, s_m, xy, seg_dir, seg_len, heading):
+    """``idm.path_obstacles`` of boxes (A, 5) with their corners (A, 4, 2) and speeds (A,) on a
+    window: arc length of the centre and of the rearmost corner, lateral extent of the corners, and
+    the speed along the path (oncoming agents at 0), each (A,)."""
+    n_a, last = boxes.shape[0], len(s_m) - 2
+    s_centre, s_rear, d_min, d_max, along = np.empty(n_a), np.empty(n_a), np.empty(n_a), np.empty(n_a), np.empty(n_a)
+    for a in range(n_a):
+        s_centre[a] = _project_point(boxes[a, 0], boxes[a, 1], 0, last, s_m, xy, seg_dir, seg_len)[0]
+        s_rear[a], d_min[a], d_max[a] = np.inf, np.inf, -np.inf
+        for c in range(4):
+            s, d = _project_point(corners[a, c, 0], corners[a, c, 1], 0, last, s_m, xy, seg_dir, seg_len)
+            s_rear[a], d_min[a], d_max[a] = min(s_rear[a], s), min(d_min[a], d), max(d_max[a], d)
+        path_heading = np.interp(s_centre[a], s_m, heading)
+        along[a] = max(speeds[a] * math.cos(_wrap(boxes[a, 2] - path_heading)), 0.0)
+    return s_centre, s_rear, d_min, d_max, along

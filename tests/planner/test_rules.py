@@ -334,3 +334,77 @@ def test_pdm_comfort_fails_a_proposal_on_any_one_of_its_bounds():
                         pdm.COMFORT_MAX_ACCEL_MPS2, pdm.COMFORT_MAX_DECEL_MPS2, pdm.COMFORT_MAX_JERK_MPS3,
                         pdm.COMFORT_MAX_YAW_RATE_RADPS, pdm.COMFORT_MAX_LAT_ACCEL_MPS2)
     assert got.tolist() == [1.0, 0.0, 0.0, 0.0]
+
+
+def _numpy_window(route, s):
+    """idm.path_window's arrays as numpy computed them before the compiled kernel (the reference)."""
+    from planner.rules import idm
+
+    xy = route.interpolate(s)
+    heading = np.unwrap(np.arctan2(np.gradient(xy[:, 1]), np.gradient(xy[:, 0])))
+    width = max(1, round(idm.CURVATURE_SMOOTHING_M / idm.PATH_SPACING_M))
+    curvature = np.convolve(np.gradient(heading, s), np.full(width, 1.0 / width), mode="same")
+    limit = route.speed_limit(np.clip(s, 0.0, route.length_m))
+    limit[s > route.length_m] = 0.0
+    limit = np.minimum(limit, np.sqrt(idm.CURVE_LAT_ACCEL_MPS2 / np.maximum(np.abs(curvature), 1e-9)))
+    reach = limit**2 + 2.0 * idm.LIMIT_PREVIEW_DECEL_MPS2 * s
+    running_min = np.minimum.accumulate(reach[::-1])[::-1]
+    desired = np.sqrt(np.maximum(running_min - 2.0 * idm.LIMIT_PREVIEW_DECEL_MPS2 * s, 0.0))
+    return xy, heading, curvature, desired
+
+
+@pytest.mark.parametrize("s_from", [-12.3, 0.0, 17.71])
+def test_path_window_matches_the_numpy_formulas(s_from):
+    from planner.rules.idm import path_window
+    from sumo_scenarios.route import Polyline
+
+    # A straight, a tight loop past +-pi (the heading must unwrap) and two speed limits.
+    arc = np.linspace(0.0, 1.8 * np.pi, 40)
+    loop = np.stack([30.0 + 8.0 * np.sin(arc), 8.0 - 8.0 * np.cos(arc)], axis=1)
+    xy = np.concatenate([np.stack([np.linspace(0.0, 29.0, 30), np.zeros(30)], axis=1), loop])
+    route = Polyline.from_points(xy, np.where(np.arange(len(xy)) < 30, 13.9, 8.3))
+    window = path_window(route, s_from, s_from + 80.0)
+    for got, want in zip((window.xy, window.heading_rad, window.curvature_1pm, window.desired_speed_mps),
+                         _numpy_window(route, window.s_m), strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    assert np.ptp(window.heading_rad) > np.pi  # unwrapped past +-pi
+    assert window.desired_speed_mps[-1] == 0.0 or window.s_m[-1] <= route.length_m
+
+
+def test_pdm_at_fault_hits_match_the_broadcast_box_test():
+    # The compiled contact test against sumo_scenarios.geometry's vectorised one over every
+    # (shift, proposal, step, agent), on random crowded scenes with standing egos and agents behind.
+    from planner.rules import pdm
+    from planner.rules.constant_velocity import constant_velocity_states
+    from planner.rules.rollout_kernel import at_fault_hits
+    from sumo_scenarios.geometry import CONTACT_TOLERANCE_M
+
+    rng = np.random.default_rng(0)
+    shifts = np.array([0, 3, 6, 9])
+    touched = 0
+    for _ in range(40):
+        n, t, a = rng.integers(1, 6), 30, rng.integers(0, 12)
+        states = np.concatenate([rng.uniform(-15, 15, (n, t, 2)), rng.uniform(-np.pi, np.pi, (n, t, 1)),
+                                 rng.choice([0.0, 0.03, 4.0, 9.0], (n, t, 1))], axis=-1)
+        agents = np.concatenate([rng.uniform(-20, 20, (a, 2)), rng.uniform(-np.pi, np.pi, (a, 1)),
+                                 rng.uniform(0, 8, (a, 1))], axis=-1)
+        sizes = rng.uniform([3.0, 1.5], [12.0, 2.6], (a, 2))
+        future = constant_velocity_states(agents, t + shifts.max(), DT)
+        got = at_fault_hits(states, shifts, DT, future, sizes, EGO_SIZE, CONTACT_TOLERANCE_M, pdm.STOPPED_SPEED_MPS)
+        dist = states[..., 3] * shifts[:, None, None] * DT  # (J, N, T)
+        ego = np.repeat(states[None], len(shifts), axis=0)
+        ego[..., 0] += dist * np.cos(states[..., 2])
+        ego[..., 1] += dist * np.sin(states[..., 2])
+        ego_boxes = np.concatenate([ego[..., :3], np.broadcast_to(EGO_SIZE, ego.shape[:-1] + (2,))], axis=-1)
+        windows = np.stack([future[:, k:k + t] for k in shifts])  # (J, A, T, 4)
+        agent_boxes = np.concatenate([windows[..., :3], np.broadcast_to(sizes[None, :, None], windows.shape[:-1] + (2,))],
+                                     axis=-1).transpose(0, 2, 1, 3)  # (J, T, A, 5)
+        overlap = boxes_overlap(ego_boxes[:, :, :, None], agent_boxes[:, None])  # (J, N, T, A)
+        offset = agent_boxes[:, None, ..., :2] - ego[..., None, :2]
+        behind = (offset[..., 0] * np.cos(ego[..., 2, None]) + offset[..., 1] * np.sin(ego[..., 2, None])
+                  <= -EGO_SIZE[0] / 2.0)
+        standing = (ego[..., 3] <= pdm.STOPPED_SPEED_MPS)[..., None]
+        want = (overlap & ~behind & ~standing).any(axis=-1)
+        np.testing.assert_array_equal(got, want)
+        touched += want.sum()
+    assert touched > 100  # the scenes do collide
