@@ -77,7 +77,8 @@ class LossWeights:
     validated in closed loop at 0.808 and 0.850 (0.758 and 0.792), at the cost of a turn in the
     plans' last half second; docs/results.md, twelfth round. The yaw change term stays off: on seed 0
     of `collision+offroad+stuck` it smoothed the plans (yaw-rate change 14 to 1-4 times the expert's)
-    and slowed the recovery from a perturbation as much (docs/results.md, thirteenth round)."""
+    and slowed the recovery from a perturbation as much (docs/results.md, thirteenth round). The yaw
+    jerk term (the same at order 2) is the fourteenth round's trial, off by default."""
 
     target: float = 0.1
     motion: float = 1.0
@@ -88,6 +89,7 @@ class LossWeights:
     target_reach: float = 0.2
     end_heading: float = 1.0
     yaw_change: float = 0.0
+    yaw_jerk: float = 0.0
     reward: float = 1.0
     constraint: float = 1.0
     node_completion: float = 1.0
@@ -158,11 +160,17 @@ def control_change_loss(controls: torch.Tensor, current: torch.Tensor, mask: tor
     return _candidate_mean((change ** 2).sum(-1).mean(-1), mask)
 
 
-def yaw_change_loss(controls: torch.Tensor, current: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+def yaw_change_loss(controls: torch.Tensor, current: torch.Tensor, mask: torch.Tensor | None = None,
+                    order: int = 1) -> torch.Tensor:
     """Mean Huber of the step-to-step yaw-rate change of controls (B, M, T, 2) in units of
     ``YAW_CHANGE_UNIT_RADPS``, the first step against the current controls (B, 2), over the
-    candidates of ``mask`` (B, M)."""
-    change = control_steps(controls, current)[..., 1] / YAW_CHANGE_UNIT_RADPS
+    candidates of ``mask`` (B, M). ``order=2`` takes the change of that change instead (the car's
+    yaw rate steady before now): a flick costs about what it costs at order 1, a smooth S-curve
+    back onto the lane a fraction of it."""
+    change = control_steps(controls, current)[..., 1]
+    for _ in range(order - 1):
+        change = torch.diff(change, dim=-1, prepend=torch.zeros_like(change[..., :1]))
+    change = change / YAW_CHANGE_UNIT_RADPS
     return _candidate_mean(F.smooth_l1_loss(change, torch.zeros_like(change), reduction="none").mean(-1), mask)
 
 
@@ -266,6 +274,8 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
                     + control_change_loss(out.controls, inputs.ego_controls, learned))
     yaw_change = 0.5 * (yaw_change_loss(out.teacher_controls[:, None], inputs.ego_controls)
                         + yaw_change_loss(out.controls, inputs.ego_controls, learned))
+    yaw_jerk = 0.5 * (yaw_change_loss(out.teacher_controls[:, None], inputs.ego_controls, order=2)
+                      + yaw_change_loss(out.controls, inputs.ego_controls, learned, order=2))
     first_yaw = first_yaw_loss(out.teacher_trajectory, gt, logged)
     end_heading = end_heading_loss(out.teacher_trajectory, gt)
     reach = target_reach_loss(out.trajectories[:, :m], out.target_points, out.selected_mask)
@@ -273,11 +283,11 @@ def total_loss(out: ModelOutput, inputs: ModelInput, gt: torch.Tensor, labels: t
     reward = reward_loss(out.rewards, out.candidate_mask, distance, weights.reward_alpha)
     parts = {"target_cls": cls, "target_offset": offset, "motion": motion, "heading": heading, "speed": speed,
              "control_change": change, "first_yaw": first_yaw, "target_reach": reach, "end_heading": end_heading,
-             "yaw_change": yaw_change, "reward": reward}
+             "yaw_change": yaw_change, "yaw_jerk": yaw_jerk, "reward": reward}
     total = (weights.target * (cls + offset) + weights.motion * motion + weights.heading * heading
              + weights.speed * speed + weights.control_change * change + weights.first_yaw * first_yaw
              + weights.target_reach * reach + weights.end_heading * end_heading + weights.yaw_change * yaw_change
-             + weights.reward * reward)
+             + weights.yaw_jerk * yaw_jerk + weights.reward * reward)
     return _add_unsupervised(total, parts, out, labels, weights, balanced_constraint)
 
 

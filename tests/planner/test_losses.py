@@ -110,6 +110,18 @@ def test_yaw_change_is_a_huber_on_yaw_rate_steps_in_hundredths_of_a_rad_per_s():
     assert yaw_change_loss(turning, torch.tensor([[0.1, 0.1]])).item() == pytest.approx(0.0, abs=1e-9)
 
 
+def test_yaw_jerk_prices_a_flick_and_leaves_a_steady_ramp_nearly_free():
+    current = torch.tensor([[0.0, 0.0]])
+    ramp = torch.zeros(1, 1, 6, 2)
+    ramp[..., 1] = 0.01 * torch.arange(1, 7)  # a unit of change at every step: only the start changes it
+    assert yaw_change_loss(ramp, current).item() == pytest.approx(0.5, rel=1e-4)
+    assert yaw_change_loss(ramp, current, order=2).item() == pytest.approx(0.5 / 6, rel=1e-4)
+    flick = torch.zeros(1, 1, 6, 2)
+    flick[0, 0, 3, 1] = 0.03  # three units up and down again: changes +3, -3; second differences +3, -6, +3
+    assert yaw_change_loss(flick, current).item() == pytest.approx(2 * 2.5 / 6, rel=1e-4)
+    assert yaw_change_loss(flick, current, order=2).item() == pytest.approx((2.5 + 5.5 + 2.5) / 6, rel=1e-4)
+
+
 def test_target_reach_is_the_endpoint_huber_over_the_valid_candidates():
     traj = torch.zeros(1, 2, 3, 4)
     traj[0, 0, -1, :2] = torch.tensor([10.0, 0.0])
