@@ -45,7 +45,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
         overrides["model"] = replace(ModelConfig(), **dict(args.model_option))
     if (args.recovery_fraction is not None or args.recovery_speed is not None or args.obstacle_fraction is not None
-            or args.follow_candidate or args.speed_catch_up is not None):
+            or args.follow_candidate or args.speed_catch_up is not None or args.speed_ramp is not None):
         from dataclasses import replace
 
         from planner.dataset import DataConfig
@@ -60,6 +60,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
             recovery = replace(recovery, max_speed_change_mps=args.recovery_speed)
         if args.speed_catch_up is not None:
             recovery = replace(recovery, speed_catch_up_s=args.speed_catch_up)
+        if args.speed_ramp is not None:
+            recovery = replace(recovery, speed_ramp_s=args.speed_ramp)
         if args.obstacle_fraction is not None:
             obstacles = replace(obstacles, fraction=args.obstacle_fraction)
         overrides["data_config"] = replace(data, recovery=recovery, obstacles=obstacles)
@@ -194,6 +196,10 @@ def register(sub) -> None:
     train.add_argument("--speed-catch-up", type=cli_args.non_negative, default=None, metavar="S",
                        help="the speed-perturbed recovery samples' target makes up the distance gained or lost, "
                             "back on the logged positions after S seconds (default 0: the logged speed only)")
+    train.add_argument("--speed-ramp", type=cli_args.non_negative, default=None, metavar="S",
+                       help="the speed-perturbed recovery samples' history changes speed over its last S seconds, so "
+                            "that the car also brakes or accelerates differently from its log now (default 0: smoothly "
+                            "over the whole history, the log's acceleration now)")
     train.add_argument("--obstacle-fraction", type=cli_args.fraction, default=None,
                        help="share of moving samples that get a copy with a car standing in the ego's way and "
                             "the stop behind it as the target (default 0.5; 0 = off)")

@@ -138,7 +138,8 @@ def collate_inputs(scenes: Sequence[SceneVectors]) -> ModelInput:
 
 # ------------------------------------------------------------------------------- sample cutting
 
-HASH_OMITTED_DEFAULTS = (("vectorize", "follow_candidate", False), ("recovery", "speed_catch_up_s", 0.0))
+HASH_OMITTED_DEFAULTS = (("vectorize", "follow_candidate", False), ("recovery", "speed_catch_up_s", 0.0),
+                         ("recovery", "speed_ramp_s", 0.0))
 """Configuration fields added after sample caches and training runs were made: at these values they
 are left out of the hash, so that those caches stay valid and those runs resumable."""
 
@@ -236,7 +237,7 @@ def _scenario_samples(rec: Recording, sc: Scenario, config: DataConfig) -> list[
             states = history.states.copy()
             ego_now, way_back = now, ego_future
             if speed_change:
-                states[e] = perturb_speed_history(states[e], speed_change, DT_S)
+                states[e] = perturb_speed_history(states[e], speed_change, DT_S, rec_cfg.speed_ramp_s)
                 way_back = speed_recovery_future(ego_future, now, speed_change, rec_cfg.return_s, DT_S,
                                                  rec_cfg.speed_catch_up_s)
                 ego_now = states[e, -1]

@@ -23,7 +23,11 @@ drives on (or runs faster than the log into the car ahead) has never seen such a
 With ``speed_catch_up_s`` the target also makes up the distance: it is back on the logged positions
 (not only the logged speed) that long after now, so that a car that braked more than its log still
 stops where the log stopped (issue 10: the learned planner's braking compounded over its replans
-and it stopped short of the goal on inD; docs/results.md, thirteenth round).
+and it stopped short of the goal on inD; docs/results.md, thirteenth round). With ``speed_ramp_s``
+the change grows over the history's last stretch only, so that the perturbed car also accelerates
+(or brakes) differently from its log now: the plans start at the ego's current acceleration, and a
+car that brakes harder than it needs had never been shown letting go of the brake
+(docs/results.md, fourteenth round).
 """
 
 from __future__ import annotations
@@ -52,13 +56,14 @@ class RecoveryConfig:
     return_s: float = 2.0  # the lateral error is gone after this long
     max_speed_change_mps: float = 3.0  # speed perturbations: the ego this much faster or slower; 0 = off
     speed_catch_up_s: float = 0.0  # the speed target is back on the logged positions after this long; 0 = off
+    speed_ramp_s: float = 0.0  # the history's speed change grows linearly over this last stretch; 0 = over all of it, smoothly
     seed: int = 0
 
     def __post_init__(self):
         if not 0.0 <= self.fraction <= 1.0:
             raise ValueError(f"RecoveryConfig.fraction must be in [0, 1], got {self.fraction}")
         if (self.max_offset_m < 0 or self.max_rotation_rad < 0 or not self.return_s > 0 or self.max_speed_change_mps < 0
-                or self.speed_catch_up_s < 0):
+                or self.speed_catch_up_s < 0 or self.speed_ramp_s < 0):
             raise ValueError(f"bad RecoveryConfig: {self}")
 
 
@@ -105,13 +110,19 @@ def recovery_future(future: np.ndarray, now: np.ndarray, offset_m: float, rotati
     return out
 
 
-def perturb_speed_history(states: np.ndarray, change_mps: float, dt_s: float) -> np.ndarray:
-    """A history (H, 4) whose speeds change by ``change_mps`` (growing smoothly from nothing at the
-    oldest state; never below 0) and whose positions are rebuilt backwards from the last one along
-    its headings, so that they match the new speeds."""
+def perturb_speed_history(states: np.ndarray, change_mps: float, dt_s: float, ramp_s: float = 0.0) -> np.ndarray:
+    """A history (H, 4) whose speeds change by ``change_mps`` (never below 0) and whose positions are
+    rebuilt backwards from the last one along its headings, so that they match the new speeds. The
+    change grows smoothly from nothing at the oldest state (flattening at the end: over a 1-s
+    history the car now accelerates about ``change_mps`` x 0.5 /s more than its log), or
+    with ``ramp_s`` > 0 linearly over the last ``ramp_s`` seconds, so that the car now accelerates
+    ``change_mps / ramp_s`` more than its log: brakes harder where it is slower."""
     out = np.array(states, dtype=float, copy=True)
     h = len(out)
-    w = _smoothstep(np.arange(h) / max(h - 1, 1))
+    if ramp_s > 0:
+        w = np.clip(1.0 - dt_s * np.arange(h - 1, -1, -1) / ramp_s, 0.0, 1.0)
+    else:
+        w = _smoothstep(np.arange(h) / max(h - 1, 1))
     out[:, 3] = np.maximum(states[:, 3] + change_mps * w, 0.0)
     for k in range(h - 1, 0, -1):
         step = 0.5 * (out[k, 3] + out[k - 1, 3]) * dt_s

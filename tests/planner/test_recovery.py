@@ -84,15 +84,35 @@ def test_with_catch_up_a_speed_perturbed_car_is_back_on_the_logged_positions_aft
     assert peak < abs(change) * 3.94 / 2.0 + 0.05  # the polynomial's peak acceleration
 
 
-def test_catch_up_leaves_the_cache_key_of_the_runs_before_it():
+@pytest.mark.parametrize("change", [-3.0, 1.5])
+def test_with_a_speed_ramp_the_perturbed_car_brakes_or_accelerates_harder_than_its_log_now(change):
+    from planner.vectorize import current_controls
+
+    hist = constant_history(20.0, -1.6, 0.0, 10.0)  # the log holds its speed
+    smooth = perturb_speed_history(hist, change, DT)
+    ramp = perturb_speed_history(hist, change, DT, ramp_s=0.5)
+    assert ramp[-1, 3] == pytest.approx(10.0 + change) and ramp[-6, 3] == pytest.approx(10.0)
+    np.testing.assert_allclose(ramp[:-6, 3], 10.0)
+    np.testing.assert_allclose(np.diff(ramp[-6:, 3]) / DT, change / 0.5)  # change / ramp, over the last 0.5 s
+    np.testing.assert_allclose(ramp[-1, :3], hist[-1, :3])
+    np.testing.assert_allclose(np.diff(ramp[:, 0]), 0.5 * (ramp[1:, 3] + ramp[:-1, 3]) * DT, atol=1e-12)
+    # What the planner reads as the ego's acceleration now: the smooth growth's flattening end leaves
+    # about half the change per second (of a 1-s history), the ramp twice it.
+    valid = np.ones(len(hist), dtype=bool)
+    assert abs(current_controls(smooth, valid, DT)[0]) < 0.6 * abs(change)
+    assert current_controls(ramp, valid, DT)[0] == pytest.approx(change / 0.5, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["speed_catch_up_s", "speed_ramp_s"])
+def test_catch_up_and_ramp_leave_the_cache_key_of_the_runs_before_them(name):
     from dataclasses import replace
 
     from planner.dataset import DataConfig, hashed_config
 
     config = DataConfig()
-    assert "speed_catch_up_s" not in hashed_config(config)["recovery"]
-    on = replace(config, recovery=replace(config.recovery, speed_catch_up_s=3.0))
-    assert hashed_config(on)["recovery"]["speed_catch_up_s"] == 3.0
+    assert name not in hashed_config(config)["recovery"]
+    on = replace(config, recovery=replace(config.recovery, **{name: 1.0}))
+    assert hashed_config(on)["recovery"][name] == 1.0
 
 
 def test_the_speed_change_is_drawn_only_when_it_is_on():

@@ -1,12 +1,12 @@
 """How far behind its log the ego falls after take-over, where the log brakes (issue 10, thirteenth
 round: braking compounds over replans), and how each episode fails.
 
-For every episode of PLANNER in an eval directory run with ``--steps``: the ego's speed minus the
+For every episode of a planner (its label, or the start of it) in an eval directory run with ``--steps``: the ego's speed minus the
 log's 1 and 2 s after the first plan, over the episodes whose log slows by more than 1 m/s between
 1 and 2 s after it; and the count of failures by kind (collision, off-road, stuck, none of those
 flags: short of the goal).
 
-    python docs/results/r14/lag.py runs/val-cu learned-cu
+    python docs/results/r14/lag.py runs/val-cu learned:cu
 """
 
 import sys
@@ -21,10 +21,10 @@ from sumo_scenarios.catalog import resolve_scenario
 def main(root: str, label: str) -> None:
     store = ResultsStore(root)
     episodes = pd.read_parquet(f"{root}/episodes.parquet")
-    episodes = episodes[episodes.planner == label]
+    episodes = episodes[episodes.planner.str.startswith(label)]
     rows = []
     for r in episodes.itertuples():
-        steps = store.read_steps(f"{r.scenario_id.replace('/', '+')}__{label}__{r.traffic}__s{r.seed}")
+        steps = store.read_steps(r.key)
         recording, scenario = resolve_scenario(r.scenario_id)
         tracks = recording.tracks(0.1)
         ego = tracks.index(scenario.ego_id)
