@@ -58,7 +58,7 @@ def test_gradients_reach_every_parameter_with_node_completion(scenes):
         labels[b, idx[(v.best + 1) % len(idx)]] = 0  # at least one violator per scene, whatever the random model drew
     loss, parts = total_loss(out, inp, gt, labels, LossWeights(), balanced_constraint=True)
     assert set(parts) == {"target_cls", "target_offset", "motion", "heading", "speed", "control_change", "first_yaw",
-                          "target_reach", "end_heading", "yaw_change", "reward", "constraint", "node_completion"}
+                          "target_reach", "end_heading", "yaw_change", "yaw_jerk", "reward", "constraint", "node_completion"}
     loss.backward()
     silent = [name for name, p in model.named_parameters() if p.grad is None or not (p.grad != 0).any()]
     assert silent == []
