@@ -142,8 +142,9 @@ def path_window(route: Polyline, s_from_m: float, s_to_m: float) -> PathWindow:
     # v(s)^2 = min over s' >= s of (limit(s')^2 + 2 b (s' - s)); beyond the route's end the limit is
     # 0 (the known road ends with the route: stop there, do not guess on).
     width = max(1, round(CURVATURE_SMOOTHING_M / PATH_SPACING_M))
-    xy, heading, curvature, desired = window_profile(
-        s, route.s_m, route.xy, route.speed_limit_mps, width, CURVE_LAT_ACCEL_MPS2, LIMIT_PREVIEW_DECEL_MPS2)
+    xy = route.interpolate(s)
+    heading, curvature, desired = window_profile(
+        s, xy, route.s_m, route.speed_limit_mps, width, CURVE_LAT_ACCEL_MPS2, LIMIT_PREVIEW_DECEL_MPS2)
     return PathWindow(s, xy, heading, curvature, desired)
 
 

@@ -118,7 +118,8 @@ def score_proposals(
     # behind the ego's rear, i.e. it drove into the ego, does not count), for the plan itself
     # (j = 0) and, for the time to collision, the ego projected at constant velocity k steps ahead
     # from every step against the agents k steps later (j = 1, 2, ...).
-    hits = at_fault_hits(np.ascontiguousarray(states, dtype=float), np.array((0, *ttc_steps)), float(dt_s),
+    states = np.ascontiguousarray(states, dtype=float)
+    hits = at_fault_hits(states, np.array((0, *ttc_steps)), float(dt_s),
                          future, np.ascontiguousarray(agent_sizes, dtype=float), ego_size,
                          CONTACT_TOLERANCE_M, STOPPED_SPEED_MPS)  # (J, N, T)
     collides = hits[0]
@@ -129,7 +130,7 @@ def score_proposals(
     first_violation = np.where(violation.any(axis=1), np.argmax(violation, axis=1), steps)
     ttc_hit = hits[1:].any(axis=(0, 2))
 
-    comfort = comfort_flags(np.ascontiguousarray(states, dtype=float), float(state0[3]), float(state0[2]), dt_s,
+    comfort = comfort_flags(states, float(state0[3]), float(state0[2]), dt_s,
                             COMFORT_MAX_ACCEL_MPS2, COMFORT_MAX_DECEL_MPS2, COMFORT_MAX_JERK_MPS3,
                             COMFORT_MAX_YAW_RATE_RADPS, COMFORT_MAX_LAT_ACCEL_MPS2)
 

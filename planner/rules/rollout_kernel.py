@@ -221,24 +221,6 @@ def comfort_flags(states, speed0, heading0, dt_s, max_accel, max_decel, max_jerk
 
 
 @njit(cache=True)
-def _interp_extrapolate(x: float, sp, vp) -> float:
-    """``sumo_scenarios.route._interp_extrapolate`` at one point: numpy's interp inside, the end
-    segments extended beyond."""
-    n = len(sp)
-    if n < 2:
-        return vp[0]
-    if x < sp[0]:
-        return vp[0] + (x - sp[0]) * (vp[1] - vp[0]) / (sp[1] - sp[0])
-    if x > sp[n - 1]:
-        return vp[n - 1] + (x - sp[n - 1]) * (vp[n - 1] - vp[n - 2]) / (sp[n - 1] - sp[n - 2])
-    j = np.searchsorted(sp, x, side="right") - 1
-    if j >= n - 1 or sp[j] == x:
-        return vp[j]
-    slope = (vp[j + 1] - vp[j]) / (sp[j + 1] - sp[j])
-    return slope * (x - sp[j]) + vp[j]
-
-
-@njit(cache=True)
 def _central_gradient(f, s):
     """``np.gradient(f, s)`` (edge order 1): the uniform formula where every spacing is equal, as numpy
     decides, the non-uniform one otherwise."""
@@ -264,15 +246,12 @@ def _central_gradient(f, s):
 
 
 @njit(cache=True)
-def window_profile(s, route_s, route_xy, route_limit, smoothing_width, curve_accel, preview_decel):
-    """``idm.path_window``'s arrays at arc lengths ``s`` (P,) of a route (its arc lengths, points and
-    speed limits): points (P, 2), unwrapped heading, smoothed curvature and desired speed (P,), the
-    same formulas in the same order (numpy's gradient, unwrap and 'same' convolution spelt out)."""
+def window_profile(s, xy, route_s, route_limit, smoothing_width, curve_accel, preview_decel):
+    """``idm.path_window``'s arrays at arc lengths ``s`` (P,) with the route's points there ``xy``
+    (P, 2), from the route's arc lengths and speed limits: unwrapped heading, smoothed curvature and
+    desired speed (P,), the same formulas in the same order (numpy's gradient, unwrap and 'same'
+    convolution spelt out)."""
     p, n = len(s), len(route_s)
-    xy = np.empty((p, 2))
-    for i in range(p):
-        xy[i, 0] = _interp_extrapolate(s[i], route_s, route_xy[:, 0])
-        xy[i, 1] = _interp_extrapolate(s[i], route_s, route_xy[:, 1])
     heading = np.empty(p)
     for i in range(p):
         lo, hi = max(i - 1, 0), min(i + 1, p - 1)
@@ -312,7 +291,7 @@ def window_profile(s, route_s, route_xy, route_limit, smoothing_width, curve_acc
     for i in range(p - 1, -1, -1):
         running = min(running, reach[i])
         desired[i] = math.sqrt(max(running - two_b * s[i], 0.0))
-    return xy, heading, curvature, desired
+    return heading, curvature, desired
 
 
 @njit(cache=True)
